@@ -18,11 +18,12 @@ Data-classification-1: location l + 9 area fractions f1..f9 with edges 0.125, 0.
 ====  ==============  ============  ====
 
 Each dataset is a Parquet table, one row per plane: ``run_id, plane, location, <features>, porosity, split``
-with JSON metadata under the key ``gravelbed`` (see docs/datasets.md). The ``split`` column is the paper's
+with JSON metadata under the key ``gravelbed`` (see docs/datasets.md); a regime may be given several
+packings, whose planes then share the table, told apart by ``run_id``. The ``split`` column is the paper's
 seeded random 80/20 split of planes; datasets 1/2 (and 3/4, ...) share the same split so the
 classifications compare on the same test planes. Adjacent planes are nearly identical, so a random split of
-planes leaks: for several packings use :func:`split_by_run` (whole packings held out), the honest figure
-(see DESIGN.md).
+planes leaks: for several packings use :func:`split_by_run` (whole packings held out; ``gravelbed train
+--split packing``), the honest figure (see DESIGN.md).
 """
 
 from __future__ import annotations
@@ -141,6 +142,23 @@ def dataset_frame(prof: pd.DataFrame, classification: int, run_id: str, classify
     return out
 
 
+def _packings(regime: str, snapshots) -> list:
+    """The packings of one regime as a list (one snapshot or a sequence of them), each a distinct run_id."""
+    snaps = list(snapshots) if isinstance(snapshots, (list, tuple)) else [snapshots]
+    if not snaps:
+        raise ValueError(f"{regime}: no packing given")
+    seen: dict[str, int] = {}
+    for k, snap in enumerate(snaps):
+        rid = run_id_of(snap)
+        if rid in seen:
+            raise ValueError(
+                f"{regime}: packings {seen[rid] + 1} and {k + 1} have the same run_id {rid!r} (the same "
+                "packing given twice?); a split by packing needs distinct packings"
+            )
+        seen[rid] = k
+    return snaps
+
+
 def build_datasets(
     bridging_snapshot,
     percolation_snapshot,
@@ -154,53 +172,82 @@ def build_datasets(
 ) -> dict[int, Path]:
     """Write Dataset-1..8 (``dataset-<n>.parquet``) and ``index.json`` to ``outdir``; returns {n: path}.
 
-    All eight tables are computed before anything is written (an error leaves ``outdir`` untouched).
+    ``bridging_snapshot`` and ``percolation_snapshot`` are one packing each (the paper) or a sequence of
+    packings (distinct ``run_id``s): every table then holds the planes of all packings of its regime, in
+    the order given, each row with the ``run_id`` of its packing, so that ``gravelbed train --split
+    packing`` can hold whole packings out. The stored ``split`` is the paper's seeded random 80/20 split
+    of the planes of each packing (key [regime, axis], and [regime, axis, k] for the k-th further
+    packing, so adding packings leaves the first one's split unchanged). All eight tables are computed
+    before anything is written (an error leaves ``outdir`` untouched).
     """
     if classify_by not in sections.CLASSIFY_BY:
         raise ValueError(f"classify_by: {classify_by!r} is not allowed (allowed: 'sphere', 'section')")
-    snaps = {"bridging": bridging_snapshot, "percolation": percolation_snapshot}
+    snaps = {"bridging": _packings("bridging", bridging_snapshot)}
+    snaps["percolation"] = _packings("percolation", percolation_snapshot)
     nplanes = {"z": z_planes, "x": x_planes}
     tables: dict[int, tuple[pd.DataFrame, dict]] = {}
     for ri, regime in enumerate(_REGIMES):
-        snap = snaps[regime]
-        rid = run_id_of(snap)
         for ai, axis in enumerate(_AXES):
-            prof = sections.profile(
-                snap,
-                axis=axis,
-                planes=nplanes[axis],
-                classify_by=classify_by,
-                class_edges_mm=C1_EDGES_MM,
-                fines_mm=C2_EDGE_MM,
-                surface=surface,
-            )
-            pmeta = prof.attrs["gravelbed"]
-            if not np.isfinite(prof["porosity"].to_numpy()).all():
-                raise ValueError(f"{regime} {axis}-planes: porosity undefined (A_t = 0) at some plane")
-            # a plane that cuts no grain (at a wall) has porosity 1 and no grain-size fractions: they are 0
-            empty = int((prof["A_s"].to_numpy() <= 0).sum())
-            split = random_split(len(prof), seed, test_fraction, key=(ri, ai))
+            parts: dict[int, list[pd.DataFrame]] = {1: [], 2: []}
+            packings = []
+            for k, snap in enumerate(snaps[regime]):
+                rid = run_id_of(snap)
+                prof = sections.profile(
+                    snap,
+                    axis=axis,
+                    planes=nplanes[axis],
+                    classify_by=classify_by,
+                    class_edges_mm=C1_EDGES_MM,
+                    fines_mm=C2_EDGE_MM,
+                    surface=surface,
+                )
+                pmeta = prof.attrs["gravelbed"]
+                if not np.isfinite(prof["porosity"].to_numpy()).all():
+                    raise ValueError(
+                        f"{regime} {axis}-planes of {rid}: porosity undefined (A_t = 0) at some plane"
+                    )
+                # a plane cutting no grain (at a wall) has porosity 1 and no grain-size fractions: they are 0
+                empty = int((prof["A_s"].to_numpy() <= 0).sum())
+                key = (ri, ai) if k == 0 else (ri, ai, k)
+                split = random_split(len(prof), seed, test_fraction, key=key)
+                for classification in (1, 2):
+                    df = dataset_frame(prof, classification, rid, classify_by)
+                    df["split"] = split
+                    parts[classification].append(df)
+                packings.append(
+                    {
+                        "run_id": rid,
+                        "rows": len(prof),
+                        "empty_planes": empty,
+                        "split_key": list(key),
+                        "geometry": pmeta["geometry"],
+                        "provenance": pmeta["provenance"],
+                    }
+                )
+            one = len(packings) == 1
             for classification in (1, 2):
                 n = next(k for k, v in DATASETS.items() if v == (classification, regime, axis))
-                df = dataset_frame(prof, classification, rid, classify_by)
-                df["split"] = split
+                df = pd.concat(parts[classification], ignore_index=True)
                 feats = feature_columns(classification)
                 meta = {
                     "dataset": n,
                     "classification": classification,
                     "axis": axis,
                     "regime": regime,
-                    "run_id": rid,
+                    # one packing: its id, geometry and provenance as before; several: per packing below
+                    "run_id": packings[0]["run_id"] if one else None,
+                    "run_ids": [p["run_id"] for p in packings],
                     "feature_columns": ["location", *feats],
                     "target": "porosity",
                     "class_edges_mm": list(C1_EDGES_MM) if classification == 1 else [C2_EDGE_MM],
                     "classify_by": classify_by,
                     "planes": int(nplanes[axis]),
-                    "empty_planes": empty,
+                    "empty_planes": sum(p["empty_planes"] for p in packings),
                     "split": {"method": "random-planes", "test_fraction": test_fraction, "key": [ri, ai]},
                     "seed": seed,
-                    "geometry": pmeta["geometry"],
-                    "provenance": pmeta["provenance"],
+                    "geometry": packings[0]["geometry"] if one else None,
+                    "provenance": packings[0]["provenance"] if one else None,
+                    "packings": packings,
                 }
                 tables[n] = (df, meta)
     outdir = Path(outdir)
@@ -211,7 +258,10 @@ def build_datasets(
         sections.write_parquet(df, p, meta)
         paths[n] = p
     index = {
-        str(n): {"file": paths[n].name, **{k: tables[n][1][k] for k in ("classification", "regime", "axis")}}
+        str(n): {
+            "file": paths[n].name,
+            **{k: tables[n][1][k] for k in ("classification", "regime", "axis", "run_ids")},
+        }
         for n in paths
     }
     atomic_write_text(outdir / "index.json", json.dumps(index, indent=1))

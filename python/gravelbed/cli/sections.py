@@ -71,26 +71,35 @@ def sections_cmd(
 @app.command("dataset")
 @guarded
 def dataset_cmd(
-    bridging: Annotated[Path, typer.Option("--bridging", help="bridging packing (.h5 or dump)")],
-    percolation: Annotated[Path, typer.Option("--percolation", help="percolation packing (.h5 or dump)")],
+    bridging: Annotated[
+        list[Path], typer.Option("--bridging", help="bridging packing (.h5 or dump); repeat for several")
+    ],
+    percolation: Annotated[
+        list[Path],
+        typer.Option("--percolation", help="percolation packing (.h5 or dump); repeat for several"),
+    ],
     output: Annotated[Path, typer.Option("-o", "--output", help="output folder")] = Path("datasets"),
     z_planes: Annotated[int, typer.Option("--z-planes", help="planes along depth")] = 500,
     x_planes: Annotated[int, typer.Option("--x-planes", help="planes along the flume")] = 800,
     seed: Annotated[int, typer.Option("--seed", help="seed of the 80/20 split")] = 0,
     classify_by: Annotated[str, typer.Option("--classify-by", help="sphere | section")] = "sphere",
 ):
-    """Datasets 1-8 of the paper (classifications 1 and 2; bridging/percolation; z and x planes)."""
+    """Datasets 1-8 of the paper (classifications 1 and 2; bridging/percolation; z and x planes).
+
+    Several packings per regime (``--bridging A --bridging B``) go into the same tables, each row with the
+    run_id of its packing, so that ``gravelbed train --split packing`` can hold whole packings out."""
     from .. import sections
     from ..datasets import build_datasets
 
     try:
-        b = sections.load_snapshot(bridging)
-        p = sections.load_snapshot(percolation)
+        b = [sections.load_snapshot(f) for f in bridging]
+        p = [sections.load_snapshot(f) for f in percolation]
         paths = build_datasets(b, p, output, z_planes, x_planes, seed=seed, classify_by=classify_by)
     except (ValueError, OSError, KeyError) as e:
         fail_with(e)
     for n, path in paths.items():
         typer.echo(f"Dataset-{n}: {path}")
+    typer.echo(f"packings: {len(bridging)} bridging, {len(percolation)} percolation (run_id column)")
 
 
 plot_app = typer.Typer(
