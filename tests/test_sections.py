@@ -290,6 +290,17 @@ def test_z_x_y_planes_see_the_same_bed(rsa):
         assert abs(mean - vol) <= quad_tol(1 - vol, h, rsa.radii.min()), axis
 
 
+def test_bulk_porosity_default_margins_are_twice_the_volume_weighted_d50(rsa):
+    """What the docstring says (2 x d50, not d90): each default margin is 2 x the diameter that half of the
+    solid volume is finer than."""
+    d = 2 * rsa.radii
+    d50, d90 = np.quantile(d, [0.5, 0.9], weights=d**3, method="inverted_cdf")
+    assert d90 > 1.2 * d50  # the sizes differ enough to tell which one is used
+    res = se.bulk_porosity(rsa, surface=0.04)
+    assert res["wall_margin"] == pytest.approx(2 * d50, rel=1e-12)
+    assert (res["z_lo"], res["z_hi"]) == pytest.approx((2 * d50, 0.04 - 2 * d50), rel=1e-12)
+
+
 def test_bulk_porosity_vs_monte_carlo(rsa):
     res = se.bulk_porosity(rsa, wall_margin=0.006, top_margin=0.004, bottom_margin=0.003, surface=0.04)
     rng = np.random.default_rng(9)
