@@ -425,3 +425,10 @@ def test_cli_export_fortran_and_c(trained, tmp_path):
     assert r.exit_code == 2 and "training range" in r.output
     r = runner.invoke(app, ["export", str(tmp_path / "missing.json"), "--format", "fortran", "-o", str(f90)])
     assert r.exit_code == 2 and "Traceback" not in r.output
+
+
+def test_header_says_the_interval_is_in_packing(trained):
+    assert S.model_scope(S.load_model(trained)) == S.IN_PACKING  # trained without a split by packing
+    assert "calibrated to the 0.9 level (in-packing)" in codegen.fortran_source(trained)
+    header, _ = codegen.c_sources(trained)
+    assert "In-packing: the interval and the model's scores were measured on planes" in header

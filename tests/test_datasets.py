@@ -197,3 +197,86 @@ def test_layered_beds_put_the_fines_where_the_regime_says(beds):
     # bridging: fines in a layer below the top (e-folding 2 gravel diameters, 25 mm bed);
     # percolation: from the floor up
     assert upper[0] > 0.55 and upper[1] < 0.3
+
+
+@pytest.fixture(scope="module")
+def packing_files(beds, tmp_path_factory):
+    """Two packings per regime saved as snapshots: the module's beds and two more (other seeds)."""
+    d = tmp_path_factory.mktemp("packings")
+    more = [sy.layered_bed(r, BOX, n_gravel=60, n_fines=300, seed=s, max_attempts=100)
+            for r, s in (("bridging", 3), ("percolation", 4))]  # fmt: skip
+    files = {}
+    for regime, snaps in (("bridging", (beds[0], more[0])), ("percolation", (beds[1], more[1]))):
+        files[regime] = []
+        for k, snap in enumerate(snaps):
+            files[regime].append(d / f"{regime}-{k}.h5")
+            snap.save(files[regime][-1])
+    return files
+
+
+@pytest.fixture(scope="module")
+def two_packing_datasets(packing_files, tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from gravelbed.cli import app
+
+    out = tmp_path_factory.mktemp("two")
+    args = ["dataset", "-o", str(out), "--z-planes", "40", "--x-planes", "40"]
+    for regime, files in packing_files.items():
+        for f in files:
+            args += [f"--{regime}", str(f)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_cli_dataset_of_several_packings_writes_each_rows_run_id(packing_files, two_packing_datasets):
+    from gravelbed.snapshot import Snapshot
+
+    for n, (_, regime, _) in ds.DATASETS.items():
+        df, meta = ds.load_dataset(two_packing_datasets / f"dataset-{n}.parquet")
+        ids = [ds.run_id_of(Snapshot.load(f)) for f in packing_files[regime]]
+        assert len(set(ids)) == 2 and meta["run_ids"] == ids
+        assert df.groupby("run_id", sort=False).size().to_dict() == {i: 40 for i in ids}
+
+
+def test_adding_a_packing_keeps_the_first_packings_split(beds, tmp_path):
+    extra = sy.layered_bed("bridging", BOX, n_gravel=60, n_fines=300, seed=3, max_attempts=100)
+    one = ds.build_datasets(beds[0], beds[1], tmp_path / "one", z_planes=40, x_planes=40, seed=2)
+    two = ds.build_datasets([beds[0], extra], beds[1], tmp_path / "two", z_planes=40, x_planes=40, seed=2)
+    a, b = ds.load_dataset(one[1])[0], ds.load_dataset(two[1])[0]
+    assert (b["split"].iloc[:40].to_numpy() == a["split"].to_numpy()).all()
+
+
+def test_the_same_packing_twice_is_refused(beds, tmp_path):
+    with pytest.raises(ValueError, match="bridging: packings 1 and 2 have the same run_id"):
+        ds.build_datasets([beds[0], beds[0]], beds[1], tmp_path / "x", z_planes=20, x_planes=20)
+    assert not (tmp_path / "x").exists()
+
+
+def test_cli_train_split_by_packing_puts_no_run_id_on_both_sides(two_packing_datasets, tmp_path):
+    from typer.testing import CliRunner
+
+    from gravelbed.cli import app
+
+    data = two_packing_datasets / "dataset-2.parquet"
+    model = tmp_path / "m.json"
+    args = ["train", str(data), "-o", str(model), "--split", "packing", "--ensemble", "1", "--max-iter", "40"]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    runs = json.loads(model.read_text())["run_ids"]
+    assert runs["train"] and runs["test"] and not set(runs["train"]) & set(runs["test"])
+    assert sorted(runs["train"] + runs["test"]) == sorted(ds.load_dataset(data)[1]["run_ids"])
+
+
+def test_cli_train_split_by_packing_of_one_packing_names_dataset_and_field(built, tmp_path):
+    from typer.testing import CliRunner
+
+    from gravelbed.cli import app
+
+    _, paths = built
+    model = tmp_path / "m.json"
+    res = CliRunner().invoke(app, ["train", str(paths[2]), "-o", str(model), "--split", "packing"])
+    assert res.exit_code == 2 and "Traceback" not in res.output
+    assert str(paths[2]) in res.output and "run_id" in res.output and "≥ 2 packings" in res.output
+    assert not model.exists()

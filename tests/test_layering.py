@@ -108,7 +108,7 @@ def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
 
 
 def test_help_facts_kept_in_the_cli_match_their_owners():
-    from gravelbed import predictors
+    from gravelbed import predictors, surrogate
     from gravelbed.cli import coupling, learn
     from gravelbed.cli.porosity import Layout, PercentileFit
     from gravelbed.model_inputs import PREDICTOR_METHODS
@@ -116,6 +116,7 @@ def test_help_facts_kept_in_the_cli_match_their_owners():
 
     assert tuple(v.value for v in Layout) == LAYOUTS
     assert learn.CPM_K_POURED == predictors.CPM_K_POURED
+    assert learn.IN_PACKING == surrogate.IN_PACKING
     assert coupling.PREDICTOR_METHODS == tuple(PREDICTOR_METHODS)
     # the two methods of GrainSizeSample.from_percentiles
     assert [v.value for v in PercentileFit] == ["lognormal", "interpolate"]

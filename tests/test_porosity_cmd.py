@@ -4,7 +4,7 @@ flags outside validity/training ranges, CSV + JSON output, clean errors.
 The expected values are computed here from hand-derived statistics of the example sample "binary"
 (tests/data/samples/classes_wide.csv: 20 % in 0.5–1 mm, 80 % in 8–16 mm):
 D50 = 8·2^((0.5 − 0.2)/0.8) mm; σφ (moments over φ mid-points 0.5 and −3.5) = 4·√(0.2·0.8) = 1.6;
-fraction finer than 5 mm = 0.2; fine (< 2 mm) = 0.2, coarse = 0.8.
+fraction finer than 5 mm = 0.2, finer than 0.5 mm = 0; fine (< 2 mm) = 0.2, coarse = 0.8.
 """
 
 import json
@@ -25,6 +25,9 @@ DATA = Path(__file__).parent / "data" / "samples"
 runner = CliRunner()
 D50 = 8 * 2 ** ((0.5 - 0.2) / 0.8)
 SPHI = 4 * math.sqrt(0.2 * 0.8)
+#: rows per sample: every PREDICTOR_INPUTS entry, Frings once per reading of p, LPM and CPM
+N_METHODS = len(P.PREDICTOR_INPUTS) - 1 + len(P.FRINGS_P_READINGS_MM) + 2
+FRINGS = [f"Frings et al. (2011), p < {v:g} mm" for v in P.FRINGS_P_READINGS_MM]
 
 
 @pytest.fixture(scope="module")
@@ -51,14 +54,16 @@ def test_cli_without_model_predictors_get_their_declared_inputs(tmp_path):
     assert r.exit_code == 0, r.output
     df = _rows(out)
     b = df[df["sample"] == "binary"].set_index("method")
-    assert len(b) == len(P.PREDICTOR_INPUTS) + 2  # + LPM, CPM
+    assert len(b) == N_METHODS
     assert float(b.loc["Komura (1963)", "porosity"]) == pytest.approx(float(P.komura(D50)), rel=1e-5)
     assert float(b.loc["Wu & Wang (2006)", "porosity"]) == pytest.approx(float(P.wu_wang(D50)), rel=1e-5)
     sg = 2.0**SPHI
     wooster_g = float(P.wooster(sg, "geometric"))
     assert float(b.loc["Wooster et al. (2008), σg", "porosity"]) == pytest.approx(wooster_g, rel=1e-5)
-    frings = 0.353 - 0.068 * SPHI + 0.146 * 0.2
-    assert float(b.loc["Frings et al. (2011)", "porosity"]) == pytest.approx(frings, rel=1e-5)
+    frings = 0.353 - 0.068 * SPHI + 0.146 * 0.2  # p < 5 mm: the 0.5-1 mm class
+    assert float(b.loc["Frings et al. (2011), p < 5 mm", "porosity"]) == pytest.approx(frings, rel=1e-5)
+    frings = 0.353 - 0.068 * SPHI  # p < 0.5 mm: nothing that fine
+    assert float(b.loc["Frings et al. (2011), p < 0.5 mm", "porosity"]) == pytest.approx(frings, rel=1e-5)
     lpm = float(P.lpm_binary(0.8, 1 / 16, 0.36, 0.36))  # the two classes present, d ratio √0.5/√128
     assert float(b.loc["LPM (n0 = 0.36)", "porosity"]) == pytest.approx(lpm, rel=1e-5)
     assert float(b.loc["Komura (1963)", "D50_mm"]) == pytest.approx(D50, rel=1e-5)
@@ -74,15 +79,20 @@ def test_flags_follow_the_declared_validity_ranges(tmp_path):
     with pytest.warns(UserWarning):
         samples = read_samples(DATA / "sieve_wide.csv")
     df = predict_samples(samples)  # one row per sample × method
-    assert isinstance(df, pd.DataFrame) and len(df) == len(samples) * (len(P.PREDICTOR_INPUTS) + 2)
+    assert isinstance(df, pd.DataFrame) and len(df) == len(samples) * N_METHODS
     n_flagged = 0
     for s in samples:
         stats = P.sample_statistics(s)
         by_label = df[df["sample"] == s.name].set_index("method")
         for key, entry in P.PREDICTOR_INPUTS.items():
             inside = bool(P.inside_validity(key, stats))
-            row = by_label.loc[entry["label"]]
-            assert bool(row["valid"]) == inside and (row["flags"] == "") == inside, (s.name, key)
+            if key == "frings":  # always flagged (ambiguous p): the validity code says the range
+                for label in FRINGS:
+                    codes = by_label.loc[label, "flag_codes"].split(",")
+                    assert ("validity" in codes) != inside, (s.name, label)
+            else:
+                row = by_label.loc[entry["label"]]
+                assert bool(row["valid"]) == inside and (row["flags"] == "") == inside, (s.name, key)
             n_flagged += not inside
     assert n_flagged > 0  # the poorly sorted samples leave Wooster's range
 
@@ -244,7 +254,7 @@ def test_top_level_api_returns_dataframes():
     assert gravelbed.predict_samples is gravelbed.porosity_table
     df = gravelbed.porosity_from_sieve([16, 8, 4, 2], [0, 40, 40, 20], pan=0.0, name="s")
     assert isinstance(df, pd.DataFrame) and set(df["sample"]) == {"s"}
-    assert len(df) == len(P.PREDICTOR_INPUTS) + 2
+    assert len(df) == N_METHODS
     valid = df[df["valid"]]["porosity"].to_numpy()
     assert df["recommended"].iloc[0] == pytest.approx(float(np.median(valid)), rel=1e-15)
     pc = gravelbed.porosity_from_percentiles({16: 2.0, 50: 6.0, 84: 20.0})
@@ -252,3 +262,105 @@ def test_top_level_api_returns_dataframes():
     assert kom == pytest.approx(6.0, rel=1e-12)  # the given D50 feeds D50-based formulas
     files = gravelbed.porosity_from_files(DATA / "sieve_wide.csv", DATA / "classes_wide.csv")
     assert set(files["file"].map(lambda f: Path(f).name)) == {"sieve_wide.csv", "classes_wide.csv"}
+
+
+def test_frings_shows_both_readings_of_p_each_flagged_ambiguous(tmp_path):
+    out = tmp_path / "out.csv"
+    r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    for smp in json.loads(out.with_suffix(".json").read_text())["samples"]:
+        rows = [p for p in smp["predictions"] if p["method"].startswith("Frings")]
+        assert [p["method"] for p in rows] == FRINGS
+        assert [p["inputs"]["p_size_mm"] for p in rows] == list(P.FRINGS_P_READINGS_MM)
+        assert all("ambiguous" in p["flag_codes"] for p in rows)
+        assert not set(FRINGS) & set(smp["summary"]["valid_methods"])  # never counted as valid
+    assert "A: formula input ambiguous" in r.output
+
+
+def test_every_formula_result_outside_the_plausible_range_is_flagged():
+    from gravelbed.porosity import PHYSICAL_RANGE, VALIDITY_REL_TOL
+
+    with pytest.warns(UserWarning):
+        samples = read_samples(DATA / "sieve_wide.csv")
+    samples += read_samples(DATA / "classes_wide.csv")
+    lo, hi = PHYSICAL_RANGE[0] * (1 - VALIDITY_REL_TOL), PHYSICAL_RANGE[1] * (1 + VALIDITY_REL_TOL)
+    n_outside = 0
+    for r in sample_results(samples):
+        for p in r["predictions"]:
+            outside = not lo <= p["porosity"] <= hi
+            assert ("physical" in p["flag_codes"]) == outside, (r["name"], p["method"], p["porosity"])
+            n_outside += outside
+    assert n_outside > 0
+
+
+def _unknown_classes(doc):
+    """Fractions named as no classification, and no class edges recorded."""
+    s = doc["input_schema"]
+    s.update(features=["location", "sand", "gravel"], fraction_features=["sand", "gravel"])
+    s.update(class_edges_mm=None, classification=None)
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        (lambda d: d["input_schema"].update(class_edges_mm=[0.5, 2.0]), "input_schema.class_edges_mm"),
+        (lambda d: d["input_schema"].update(classification=1), "input_schema.classification"),
+        (lambda d: d.update(dataset={"meta": {"class_edges_mm": [1.0]}}), "dataset.meta.class_edges_mm"),
+        (_unknown_classes, "input_schema.class_edges_mm"),
+    ],
+)
+def test_a_model_of_another_classification_is_one_error_line_naming_file_and_field(
+    tmp_path, model_file, change, field
+):
+    doc = json.loads(model_file[0].read_text())
+    change(doc)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    out = tmp_path / "o.csv"
+    r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out), "--model", str(bad)])
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert r.exit_code == 2 and len(lines) == 1, r.output
+    assert lines[0].startswith("error:") and str(bad) in lines[0] and field in lines[0], lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("split, in_packing", [(None, True), ("paper", True), ("packing", False)])
+def test_surrogate_rows_say_in_packing_unless_split_by_packing(tmp_path, model_file, split, in_packing):
+    doc = json.loads(model_file[0].read_text())
+    if split is not None:
+        doc["split"] = split
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(doc))
+    for res in sample_results(read_samples(DATA / "classes_wide.csv"), str(path)):
+        (row,) = [p for p in res["predictions"] if p["kind"] == "surrogate"]
+        assert ("in-packing" in row["flag_codes"]) == in_packing
+        assert res["summary"]["surrogate"]["in_packing"] == in_packing
+
+
+def test_console_says_the_surrogate_interval_is_in_packing(tmp_path, model_file):
+    args = ["porosity", str(DATA / "classes_wide.csv"), "-o", str(tmp_path / "o.csv"), "--model"]
+    r = runner.invoke(app, [*args, str(model_file[0])], env={"COLUMNS": "80"})  # one block per sample
+    assert r.exit_code == 0, r.output
+    assert "(in-packing interval)" in r.output and "I: surrogate interval and scores in-packing" in r.output
+
+
+def test_every_default_location_comes_from_surrogate_default_location(tmp_path, model_file, monkeypatch):
+    """Moving the one default (here to the lower end of the training range) moves it in the porosity and
+    predict commands, the Python API and the Fortran/C export alike."""
+    from gravelbed import codegen
+    from gravelbed import surrogate as S
+
+    path = model_file[0]
+    m = S.load_model(path)
+    lo = float(m.train_min[m.features.index("location")])
+    assert lo != S.default_location(m)
+    monkeypatch.setattr(S, "default_location", lambda model: lo)
+    out = tmp_path / "o.csv"
+    r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out), "--model", str(path)])
+    assert r.exit_code == 0, r.output
+    assert all(f"location={lo:.6g};" in s for s in _rows(out).query("kind == 'surrogate'")["inputs"])
+    fr = {"fine": [0.2], "coarse": [0.8]}
+    assert S.predict_porosity(m, fr)[0] == S.predict_porosity(m, {**fr, "location": [lo]})[0]
+    r = runner.invoke(app, ["predict", "--model", str(path), "--fractions", "0.2,0.8"])
+    assert r.exit_code == 0 and f"location = {lo:.4g} m" in r.output, r.output
+    assert codegen.export_spec(path).default_location == lo

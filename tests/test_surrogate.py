@@ -292,3 +292,29 @@ def test_predict_porosity_defaults_a_missing_location_to_mid_training_range(fitt
     assert np.array_equal(S.predict_porosity(fitted, fr, location=0.01), other)
     with pytest.raises(S.InputError, match="location is for a mapping"):
         S.predict_porosity(fitted, X.to_numpy(), location=0.01)
+
+
+@pytest.mark.parametrize("split, scope", [("paper", S.IN_PACKING), ("packing", S.HELD_OUT_PACKINGS)])
+def test_model_file_says_the_scope_of_its_scores(toy_file, tmp_path, split, scope):
+    est, _ = S.train_dataset(toy_file, n_ensemble=2, split=split, max_iter=60, n_iter_no_change=10)
+    est.save(tmp_path / "m.json")
+    doc = json.loads((tmp_path / "m.json").read_text())
+    assert doc["scope"] == scope == doc["metrics"]["test"]["scope"]
+    assert S.model_scope(S.load_model(tmp_path / "m.json")) == scope
+
+
+def test_cli_prints_the_paper_split_scores_and_interval_as_in_packing(toy_file, tmp_path):
+    from typer.testing import CliRunner
+
+    from gravelbed.cli import app
+
+    def run(app, args):  # wide enough that no column header wraps
+        return CliRunner().invoke(app, args, env={"COLUMNS": "200"})
+
+    model = tmp_path / "model.json"
+    r = run(app, ["train", str(toy_file), "-o", str(model), "--ensemble", "2", "--max-iter", "60"])
+    assert r.exit_code == 0 and "test (paper split, in-packing)" in r.output, r.output
+    r = run(app, ["evaluate", str(model), str(toy_file)])
+    assert r.exit_code == 0 and "test rows, in-packing" in r.output, r.output
+    r = run(app, ["predict", "--model", str(model), "--fractions", "0.3,0.7"])
+    assert r.exit_code == 0 and "% in-packing interval" in r.output, r.output

@@ -19,8 +19,9 @@ entries of the Fortran module):
   intents of Delft3D's ``getporosity(this, mfrac, poros)`` plus the count and an error code.
   ``mfrac`` holds the model's class fractions in its ``fraction_features`` order (listed, with the
   class edges, in the generated file's header). ``location`` (m) exists only when the model takes the
-  paper's plane location; when omitted it is ``GRAVELBED_DEFAULT_LOCATION``, the middle of the
-  training range unless ``export --default-location`` set another value inside it.
+  paper's plane location; when omitted it is ``GRAVELBED_DEFAULT_LOCATION``:
+  :func:`gravelbed.surrogate.default_location` (the middle of the training range, the default of every
+  command) unless ``export --default-location`` set another value inside it.
 * ``ierr = gravelbed_porosity_c(nfrac, mfrac, &poros)`` (C / ``bind(c)``), ``gravelbed_porosity_at_c``
   with the location, and ``gravelbed_porosity_interval[_at]_c`` with the half-width.
 * ``ierr``: 0 ok; ≥ 1 a warning bit set, the value is still returned (1: an input outside the training
@@ -40,9 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
+from . import surrogate as _surrogate  # default_location: looked up at call time, its one home
 from .fileio import atomic_write_many, atomic_write_text
 from .learn.schema import IDENTIFIER
-from .surrogate import _PORE_EPS, PortableModel, fold_network, load_model
+from .surrogate import _PORE_EPS, IN_PACKING, PortableModel, fold_network, load_model, model_scope
 
 __all__ = [
     "NEGATIVE_TOLERANCE",
@@ -116,6 +118,7 @@ class ExportSpec:
     sum_tol: float
     interval: tuple[float, float, float] | None  # (level, multiplier q, tau)
     provenance: list[str]
+    scope: str = IN_PACKING  # what the interval was measured on (gravelbed.surrogate.model_scope)
 
     @property
     def n_members(self) -> int:
@@ -149,7 +152,8 @@ def export_spec(
     default_location: float | None = None,
 ) -> ExportSpec:
     """The numbers a generated module holds. ``default_location`` (m) is the location used when the caller
-    passes none (default: the middle of the training range, i.e. the interior of the training packings)."""
+    passes none (default: :func:`gravelbed.surrogate.default_location`, the middle of the training range,
+    i.e. the interior of the training packings)."""
     src_path = None
     if not isinstance(model, PortableModel):
         src_path = Path(model)
@@ -175,8 +179,8 @@ def export_spec(
             raise ValueError("default_location: this model takes no location input; leave it out")
     else:
         lmin, lmax = float(model.train_min[loc_pos]), float(model.train_max[loc_pos])
-        if default_location is None:
-            default_location = 0.5 * (lmin + lmax)
+        if default_location is None:  # the one default of every command (gravelbed.surrogate)
+            default_location = _surrogate.default_location(model)
         elif not (math.isfinite(default_location) and lo[loc_pos] <= default_location <= hi[loc_pos]):
             raise ValueError(
                 f"default_location: {default_location!r} m is outside the model's training range of the "
@@ -224,6 +228,7 @@ def export_spec(
         sum_tol=float(model.fraction_sum_tolerance),
         interval=interval,
         provenance=prov,
+        scope=model_scope(model),
     )
 
 
@@ -290,8 +295,13 @@ def _header_lines(spec: ExportSpec, comment: str) -> list[str]:
         lv, q, tau = spec.interval
         lines.append(
             f"{c} Interval: half-width q*(ensemble std + tau), q = {q:.9g}, tau = {tau:.9g},"
-            f" calibrated to the {lv:g} level."
+            f" calibrated to the {lv:g} level ({spec.scope})."
         )
+        if spec.scope == IN_PACKING:
+            lines.append(
+                f"{c} In-packing: the interval and the model's scores were measured on planes of the packings"
+                " it was trained on, not on new beds."
+            )
     lines.append(f"{c} Error codes (ierr):")
     lines += [f"{c}   {v:>3d} {name}: {msg}" for name, v, msg in ERROR_CODES]
     lines.append(f"{c} Do not compile with -ffast-math (the NaN checks would be optimised away).")

@@ -388,7 +388,7 @@ def layer_porosity(bed: LayeredBed, method: str, location: float | None = None) 
         row = dict(zip(fr_names, lay.sample.class_fractions(inner).tolist(), strict=True))
         if "location" in model.features:
             if location is None:  # the same default as gravelbed porosity, predict and the Fortran/C export
-                from gravelbed.porosity import default_location
+                from gravelbed.surrogate import default_location
 
                 location = default_location(model)
             row["location"] = float(location)

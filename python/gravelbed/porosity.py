@@ -3,20 +3,24 @@
 For every sample (read by :mod:`gravelbed.samples`): each empirical predictor of
 :mod:`gravelbed.predictors`, fed exactly the statistics its entry in ``predictors.PREDICTOR_INPUTS``
 declares (computed by ``predictors.sample_statistics``: D50 in mm, σφ by moments over the class φ
-mid-points, σg = 2^σφ, the fraction finer than ``frings_p_mm``), the linear (LPM) and compressible (CPM)
-packing models on the sample's own classes (log mid-point diameters, monosized porosity n0), and, with
-``--model``, the surrogate with its calibrated prediction interval. A sample outside a formula's working
-validity range or the surrogate's training range is *flagged* (the warnings are collected, not printed).
+mid-points, σg = 2^σφ, the fraction finer than each size of ``frings_p_mm``), the linear (LPM) and
+compressible (CPM) packing models on the sample's own classes (log mid-point diameters, monosized porosity
+n0), and, with ``--model``, the surrogate with its calibrated prediction interval. A sample outside a
+formula's working validity range or the surrogate's training range is *flagged* (the warnings are
+collected, not printed); so is every formula result outside :data:`PHYSICAL_RANGE`, each reading of
+Frings' ambiguous p (one row per reading, ``predictors.FRINGS_P_READINGS_MM``), and the interval of a
+per-plane surrogate that was not measured on held-out packings ("in-packing").
 Writes a long CSV (one row per sample and method) and a JSON file that also holds the grain-size
 statistics of every sample (``out.json`` beside ``out.csv`` unless ``--json`` says otherwise).
 
 The surrogate takes the fractions in the model's own classes (``input_schema.class_edges_mm``, open-ended
-first and last class, as the datasets classify) and the plane ``location`` when the model has it. A bulk
-sample has no location: by default the middle of the model's training range of ``location`` is used (an
-interior plane, away from floor, walls and surface, where the packing is bulk-like); ``--location``
-overrides it. The surrogate was trained on plane *area* fractions; for a random plane through an isotropic
-bed they equal the volume (= mass, one grain density) fractions (Delesse's principle), which is what a
-sieve gives.
+first and last class, as the datasets classify; checked against the file's classification first, see
+``_model_class_edges``) and the plane ``location`` when the model has it. A bulk sample has no location: by
+default :func:`gravelbed.surrogate.default_location` is used (the middle of the model's training range of
+``location``: an interior plane, away from floor, walls and surface, where the packing is bulk-like);
+``--location`` overrides it. The surrogate was trained on plane *area* fractions; for a random plane
+through an isotropic bed they equal the volume (= mass, one grain density) fractions (Delesse's
+principle), which is what a sieve gives.
 """
 
 from __future__ import annotations
@@ -89,6 +93,20 @@ def _physical_flag(value: float, label: str) -> list[str]:
     return []
 
 
+def _frings_sizes(frings_p_mm) -> tuple[float, ...]:
+    """The reference sizes (mm) of Frings' p to show: one number or a sequence, each finite and > 0."""
+    sizes = (frings_p_mm,) if isinstance(frings_p_mm, (int, float)) else tuple(frings_p_mm)
+    if not sizes:
+        raise ValueError("frings_p_mm: give at least one reference size (mm)")
+    out = []
+    for v in sizes:
+        v = float(v)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"frings_p_mm: {v!r} must be a size > 0 mm")
+        out.append(v)
+    return tuple(out)
+
+
 def _row(method: str, kind: str, value: float, flags: list[str], inputs: dict, codes=()) -> dict[str, Any]:
     return {
         "method": method,
@@ -102,24 +120,39 @@ def _row(method: str, kind: str, value: float, flags: list[str], inputs: dict, c
     }
 
 
-def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm: float) -> list[dict[str, Any]]:
+def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm) -> list[dict[str, Any]]:
     """Every entry of ``predictors.PREDICTOR_INPUTS`` fed the statistics it declares (computed by
     ``predictors.sample_statistics``), then the LPM and CPM on the sample's own classes. Flags: outside
     the predictor's validity range (code ``validity``), porosity outside :data:`PHYSICAL_RANGE`
-    (``physical``)."""
-    stats = P.sample_statistics(s, p_size_mm=frings_p_mm)
+    (``physical``). A predictor that takes a fraction finer than a reference size (Frings et al. 2011,
+    whose p is ambiguous in every source reached) gives one row per size in ``frings_p_mm`` (default
+    ``predictors.FRINGS_P_READINGS_MM``, both readings), labelled "…, p < X mm" and flagged
+    ``ambiguous``."""
+    sizes = _frings_sizes(frings_p_mm)
+    readings = " or ".join(f"{v:g} mm" for v in P.FRINGS_P_READINGS_MM)
+    stats_at = {v: P.sample_statistics(s, p_size_mm=v) for v in sizes}
     rows = []
     for key, entry in P.PREDICTOR_INPUTS.items():
-        value = float(np.asarray(P.predict_empirical(key, stats, warn=False)).ravel()[0])
-        flags = outside_validity(key, stats)
-        codes = ["validity"] * len(flags)
-        phys = _physical_flag(value, entry["label"])
-        flags, codes = flags + phys, codes + ["physical"] * len(phys)
-        inputs = {sid: stats[sid] for sid in entry["arguments"].values()}
-        if "fraction_finer" in inputs:
-            inputs["p_size_mm"] = frings_p_mm
-        inputs.update(entry["options"])
-        rows.append(_row(entry["label"], "empirical", value, flags, inputs, codes))
+        takes_p = "fraction_finer" in entry["arguments"].values()
+        for size in sizes if takes_p else sizes[:1]:
+            stats = stats_at[size]
+            label = f"{entry['label']}, p < {size:g} mm" if takes_p else entry["label"]
+            value = float(np.asarray(P.predict_empirical(key, stats, warn=False)).ravel()[0])
+            flags = outside_validity(key, stats)
+            codes = ["validity"] * len(flags)
+            if takes_p:
+                flags.append(
+                    f"{label}: the reference size of p is ambiguous ({readings} in the sources reached, "
+                    "see docs/predictors.md); every reading is shown, none counts in the recommended value"
+                )
+                codes.append("ambiguous")
+            phys = _physical_flag(value, label)
+            flags, codes = flags + phys, codes + ["physical"] * len(phys)
+            inputs = {sid: stats[sid] for sid in entry["arguments"].values()}
+            if takes_p:
+                inputs["p_size_mm"] = size
+            inputs.update(entry["options"])
+            rows.append(_row(label, "empirical", value, flags, inputs, codes))
     F, d = s.f[None, :], s.diameters_mm
     lpm = float(P.lpm_porosity(F, d, n0)[0])
     label = f"LPM (n0 = {n0:g})"
@@ -138,8 +171,10 @@ def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm: float) 
 def summarise(predictions: list[dict[str, Any]]) -> dict[str, Any]:
     """Median and range over the formulas (empirical predictors and packing models) with no flag, and
     the recommended value: that median (robust to one odd formula), or, when no formula is valid for
-    the sample, the median of all of them, said so in ``basis``. The surrogate is reported beside it
-    (``surrogate``), with whether it lies inside the formulas' range."""
+    the sample, the median of all of them, said so in ``basis``. Every reading of a formula whose input is
+    ambiguous (Frings' p) carries a flag, so none of them is counted as valid: one formula would otherwise
+    weigh twice. The surrogate is reported beside it (``surrogate``), with whether it lies inside the
+    formulas' range and whether its interval is in-packing (``in_packing``)."""
     formulas = [p for p in predictions if p["kind"] in ("empirical", "packing")]
     valid = [p for p in formulas if not p["flags"]]
     use = valid or formulas
@@ -168,30 +203,81 @@ def summarise(predictions: list[dict[str, Any]]) -> dict[str, Any]:
             "upper": p["upper"],
             "in_domain": not any(c == "training" for c in p["flag_codes"]),
             "inside_formula_range": out["min"] <= p["porosity"] <= out["max"],
+            "in_packing": "in-packing" in p["flag_codes"],
         }
     return out
 
 
-def _model_class_edges(model) -> list[float]:
-    from gravelbed.surrogate import PAPER_CLASS_EDGES_MM
+#: fraction names of the paper's two data classifications (the dataset contract, gravelbed.datasets)
+_CLASSIFICATION_NAMES = {1: tuple(f"f{j}" for j in range(1, 10)), 2: ("fine", "coarse")}
 
-    edges = (model.doc.get("input_schema") or {}).get("class_edges_mm")
-    nf = len(model.fraction_features)
-    if edges and len(edges) + 1 == nf:
-        return [float(e) for e in edges]
-    if model.fraction_features == ["fine", "coarse"]:
-        return [2.0]
-    if nf == len(PAPER_CLASS_EDGES_MM) + 1:
-        return list(PAPER_CLASS_EDGES_MM)
-    raise ValueError(
-        f"the model's input_schema has no class_edges_mm for its {nf} fractions {model.fraction_features}"
-    )
+
+def _same_edges(a, b) -> bool:
+    if len(a) != len(b):
+        return False
+    return all(math.isclose(float(x), float(y), rel_tol=1e-9) for x, y in zip(a, b, strict=True))
+
+
+def _model_class_edges(model, required: bool = True) -> list[float] | None:
+    """The class edges (mm) of a per-plane model's fractions (open-ended first and last class), checked
+    against every record of its classification in the file before sieve fractions are mapped onto them.
+
+    ``input_schema.class_edges_mm`` must make as many classes as the model has fractions; it must agree
+    with ``input_schema.classification`` (1: the paper's nine classes, 2: fine/coarse at 2 mm) and with
+    ``dataset.meta.class_edges_mm`` (the dataset it was trained on) where those are recorded. A file without
+    edges is taken at its fraction names only when they are a classification's (f1..f9, fine/coarse).
+    Anything else is a :class:`gravelbed.surrogate.ModelFileError` naming the file and the field, since the
+    fractions would be fed to the wrong classes. ``required=False`` returns None for a file that records
+    no classes at all (its inputs are then labelled by name only), but still refuses a contradiction."""
+    from gravelbed.surrogate import PAPER_CLASS_EDGES_MM, ModelFileError
+
+    class_edges = {1: list(PAPER_CLASS_EDGES_MM), 2: [2.0]}  # the classifications' edges (mm)
+    src = getattr(model, "source", "model")
+    schema = model.doc.get("input_schema") or {}
+    fr = list(model.fraction_features)
+    cls = schema.get("classification")
+    known = cls if isinstance(cls, int) and not isinstance(cls, bool) and cls in class_edges else None
+    edges = schema.get("class_edges_mm")
+    if edges is not None:
+        edges = [float(e) for e in edges]
+        if len(edges) + 1 != len(fr):
+            raise ModelFileError(
+                f"{src}: input_schema.class_edges_mm = {edges} makes {len(edges) + 1} classes, but the model "
+                f"takes {len(fr)} fractions {fr}"
+            )
+    else:
+        by_name = [c for c, names in _CLASSIFICATION_NAMES.items() if tuple(fr) == names]
+        if not by_name:
+            if not required:
+                return None
+            raise ModelFileError(
+                f"{src}: input_schema.class_edges_mm: missing, and the fractions {fr} are not a "
+                "classification gravelbed knows (f1..f9, fine/coarse): sieve fractions cannot be mapped onto "
+                "them"
+            )
+        edges = class_edges[by_name[0]]
+    if known is not None and not _same_edges(edges, class_edges[known]):
+        raise ModelFileError(
+            f"{src}: input_schema.classification = {known} (class edges {class_edges[known]} mm) disagrees "
+            f"with input_schema.class_edges_mm = {edges}"
+        )
+    ds = model.doc.get("dataset")
+    ds_meta = ds.get("meta") if isinstance(ds, dict) else None
+    ds_edges = ds_meta.get("class_edges_mm") if isinstance(ds_meta, dict) else None
+    if ds_edges is not None and not _same_edges(edges, ds_edges):
+        raise ModelFileError(
+            f"{src}: dataset.meta.class_edges_mm = {ds_edges} (the classification of the training data) "
+            f"disagrees with input_schema.class_edges_mm = {edges}"
+        )
+    return edges
 
 
 def default_location(model) -> float:
-    """Middle of the model's training range of ``location`` (m): an interior plane."""
-    i = model.features.index("location")
-    return 0.5 * float(model.train_min[i] + model.train_max[i])
+    """The default plane location (m) of a model that takes one: :func:`gravelbed.surrogate.default_location`
+    (the middle of its training range), the one default of every command, the Python API and the export."""
+    from gravelbed.surrogate import default_location as _default
+
+    return _default(model)
 
 
 def surrogate_inputs(
@@ -213,6 +299,9 @@ def surrogate_inputs(
 
 
 def _surrogate(model, samples, location, level, model_name: str) -> list[dict[str, Any]]:
+    from gravelbed.surrogate import IN_PACKING, model_scope
+
+    scope = model_scope(model)
     X = surrogate_inputs(model, samples, location)
     M = model.prepare(X)
     if not model.interval and level is not None:
@@ -242,6 +331,12 @@ def _surrogate(model, samples, location, level, model_name: str) -> list[dict[st
             codes.append("clipped")
         phys = _physical_flag(float(por[r]), "surrogate")
         flags, codes = flags + phys, codes + ["physical"] * len(phys)
+        if scope == IN_PACKING:
+            flags.append(
+                "surrogate: its interval and scores are in-packing (measured on planes of the packings it "
+                "was trained on), not a skill measured on new beds"
+            )
+            codes.append("in-packing")
         inputs = {f: float(M[r, j]) for j, f in enumerate(model.features)}
         row = _row(f"surrogate ({model_name})", "surrogate", float(por[r]), flags, inputs, codes)
         row["lower"], row["upper"] = _num(lo[r]), _num(hi[r])
@@ -262,7 +357,7 @@ def sample_results(
     level: float | None = None,
     n0: float = 0.36,
     cpm_K: float = P.CPM_K_POURED,
-    frings_p_mm: float = 5.0,
+    frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
     temperature_c: float = 20.0,
 ) -> list[dict[str, Any]]:
     """The full record of every sample, for the writers, the JSON document and the report (the table a
@@ -270,7 +365,8 @@ def sample_results(
 
     Per sample: {"name", "file", "source", "notes", "statistics", "predictions": [...], "summary",
     "conductivity"}; each prediction {"method", "kind", "porosity", "lower", "upper", "inputs", "flags",
-    "flag_codes"}; ``summary`` as :func:`summarise`; ``conductivity`` the rows of
+    "flag_codes"}; ``frings_p_mm``: the reference size(s) of Frings' p, one row each (default both readings,
+    ``predictors.FRINGS_P_READINGS_MM``); ``summary`` as :func:`summarise`; ``conductivity`` the rows of
     :func:`gravelbed.grains.conductivity.conductivity` at the recommended porosity (water at
     ``temperature_c``); ``statistics`` the sample's summary with the GRADISTAT statistics
     (:func:`gravelbed.grains.statistics.gradistat`). ``model``: a path to a model JSON or a loaded
@@ -522,12 +618,21 @@ def write_results(
         )
 
 
-FLAG_MARKS = {"validity": "V", "physical": "P", "training": "T", "clipped": "C"}
+FLAG_MARKS = {
+    "validity": "V",
+    "physical": "P",
+    "ambiguous": "A",
+    "training": "T",
+    "clipped": "C",
+    "in-packing": "I",
+}
 FLAG_LEGEND = (
     "V: outside the formula's validity range",
     f"P: porosity outside the plausible range [{PHYSICAL_RANGE[0]:g}, {PHYSICAL_RANGE[1]:g}]",
+    "A: formula input ambiguous in its sources (Frings' p: both readings shown)",
     "T: surrogate input outside its training domain",
     "C: surrogate output clipped to (0, 1)",
+    "I: surrogate interval and scores in-packing (not measured on new beds)",
 )
 
 
@@ -547,7 +652,7 @@ def read_and_predict(
     location: float | None = None,
     level: float | None = None,
     n0: float = 0.36,
-    frings_p_mm: float = 5.0,
+    frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
     temperature_c: float = 20.0,
 ) -> tuple[list[GrainSizeSample], list[dict[str, Any]], list[str]]:
     """Read the sample files (globs expanded) and predict: (samples, records of :func:`sample_results`,

@@ -40,6 +40,7 @@ __all__ = [
     "wu_wang",
     "wooster",
     "frings",
+    "FRINGS_P_READINGS_MM",
     "EMPIRICAL_PREDICTORS",
     "INPUT_STATISTICS",
     "PREDICTOR_INPUTS",
@@ -254,13 +255,25 @@ def wooster(sigma, version: str = "geometric", warn: bool = False) -> np.ndarray
     raise ValueError(f"unknown Wooster version {version!r} (geometric | phi)")
 
 
+FRINGS_P_READINGS_MM = (5.0, 0.5)
+"""The two readings (mm) of the size that Frings et al. (2011)'s p is the fraction finer than: the primary
+paper was not reached and the only public implementation supports both (docs/predictors.md). 5 mm: its
+variable name ``cumulative_5mm`` (sediment-analyst ``__porosity_frings``). 0.5 mm: the row that code reads,
+``cumulative_df.at[9, ...]``, which in the authors' own sieve template (``assets/template-sample-file.xlsx``
+read by ``extract_df`` from sheet row 9 on: 250, 125, 63, 31.5, 16, 8, 4, 2, 1, 0.5, ... mm) is the
+0.5 mm sieve — the template has no 5 mm sieve, so the name reads as "0.5 mm" without its "0.".
+``gravelbed porosity`` shows both, flagged as ambiguous; ``gravelbed.baselines`` and ``model-input`` use
+the first (``PREDICTOR_INPUTS["frings"]["parameters"]``)."""
+
+
 def frings(sigma_phi, p, warn: bool = False) -> np.ndarray:
     """Frings, Schüttrumpf & Vollmer (2011): n = 0.353 − 0.068·σφ + 0.146·p.
 
     σφ = moment standard deviation of φ over the size classes, p = a mass fraction (0–1) finer
-    than a reference size. **The reference size of p is unverified**: the only public implementation
-    (beatriznegreiros/sediment-analyst, ``__porosity_frings``) reads it from a cumulative row named
-    ``cumulative_5mm``; ``gravelbed.baselines`` therefore uses 5 mm (``frings_p_mm``).
+    than a reference size. **The reference size of p is ambiguous**: the only public implementation
+    (beatriznegreiros/sediment-analyst, ``__porosity_frings``) names it ``cumulative_5mm`` but reads the
+    row of the 0.5 mm sieve of its own template (:data:`FRINGS_P_READINGS_MM`); ``gravelbed porosity``
+    shows both readings, ``gravelbed.baselines`` uses 5 mm (``frings_p_mm``).
     Frings, R.M., Schüttrumpf, H. & Vollmer, S. (2011) Verification of porosity predictors for
     fluvial sand-gravel deposits. Water Resour. Res. 47, W07525, doi:10.1029/2010WR009690.
     Derived for Rhine sand–gravel deposits; flagged outside σφ ∈ [0.5, 3.5] (a working range).
@@ -353,7 +366,7 @@ PREDICTOR_INPUTS: dict[str, dict[str, Any]] = {
         "options": {},
         "parameters": {"p_size_mm": 5.0},
         "validity": {"sigma_phi_moments": (0.5, 3.5)},
-        "status": "unverified: the reference size of p (one public code, 5 mm)",
+        "status": "ambiguous: the reference size of p (one public code: named 5 mm, reads 0.5 mm)",
     },
 }
 

@@ -50,6 +50,11 @@ __all__ = [
     "fold_network",
     "folded_forward",
     "load_model",
+    "default_location",
+    "IN_PACKING",
+    "HELD_OUT_PACKINGS",
+    "skill_scope",
+    "model_scope",
     "predict_porosity",
     "file_sha256",
     "read_dataset",
@@ -67,6 +72,14 @@ FORMAT_VERSION = 1
 PAPER_CLASS_EDGES_MM = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 FRACTION_SUM_TOL = 1e-3
 _PORE_EPS = 1e-6  # porosity is clipped into [eps, 1 - eps]
+
+IN_PACKING = "in-packing"
+"""Scope of the scores and the interval of a per-plane model whose test rows are planes of the packings it
+was trained on (the paper's random split of planes): neighbouring planes are near-copies, so these figures
+(the interval's coverage included) say how well the model interpolates inside a packing, not how it
+predicts a new bed."""
+HELD_OUT_PACKINGS = "held-out packings"
+"""Scope of scores measured on whole packings the model never saw (``split="packing"``)."""
 
 
 class InputError(ValueError):
@@ -331,6 +344,7 @@ class PortableModel:
                 f"understands ({FORMAT_VERSION}); upgrade gravelbed"
             )
         validate_model_doc(doc, source)
+        self.source = str(source)  # the file it was read from (named in error messages)
         schema = doc["input_schema"]
         self.features: list[str] = list(schema["features"])
         self.fraction_features: list[str] = list(schema.get("fraction_features", []))
@@ -507,6 +521,40 @@ def load_model(path: str | os.PathLike) -> PortableModel:
     return PortableModel.load(path)
 
 
+def default_location(model) -> float:
+    """The plane location l (m) fed to a model that takes one when the caller gives none: the middle of the
+    model's training range of ``location``, an interior plane (away from the floor, the walls and the
+    surface, where the packing is bulk-like), since a bulk sample has no plane.
+
+    The one home of this default: :func:`predict_porosity`, ``gravelbed porosity``, ``predict``,
+    ``model-input`` and the generated Fortran/C (``GRAVELBED_DEFAULT_LOCATION``, unless ``export
+    --default-location`` sets another value) all call it. ``model``: a :class:`PortableModel` or a fitted
+    :class:`PorosityFNN`; a model without a ``location`` input has no default (``ValueError``)."""
+    if isinstance(model, PorosityFNN):
+        model = model.portable()
+    if "location" not in model.features:
+        raise ValueError(f"{getattr(model, 'source', 'model')}: the model takes no location input")
+    i = model.features.index("location")
+    return 0.5 * float(model.train_min[i] + model.train_max[i])
+
+
+def skill_scope(split: str | None) -> str:
+    """Scope of the test scores of a model trained with ``split``: :data:`HELD_OUT_PACKINGS` for a split by
+    packing, else :data:`IN_PACKING` (the paper's split, a random split of planes, or none recorded)."""
+    return HELD_OUT_PACKINGS if split == "packing" else IN_PACKING
+
+
+def model_scope(model) -> str:
+    """Scope of a model's interval and scores: the ``scope`` its file records, else derived from its
+    ``split`` (:func:`skill_scope`); a model that records neither (hand-made, older files) counts as
+    :data:`IN_PACKING`, since nothing says it was measured on new beds."""
+    doc = model.doc if hasattr(model, "doc") else dict(getattr(model, "metadata_", {}) or {})
+    scope = doc.get("scope")
+    if isinstance(scope, str) and scope:
+        return scope
+    return skill_scope(doc.get("split"))
+
+
 def predict_porosity(
     model,
     X,
@@ -537,8 +585,7 @@ def predict_porosity(
     keys = list(X.keys()) if hasattr(X, "keys") else None
     if "location" in model.features and keys is not None and "location" not in keys and keys:
         n = len(np.atleast_1d(np.asarray(X[keys[0]])))
-        i = model.features.index("location")
-        loc = 0.5 * float(model.train_min[i] + model.train_max[i]) if location is None else float(location)
+        loc = default_location(model) if location is None else float(location)
         X = {**{k: X[k] for k in keys}, "location": np.full(n, loc)}
     elif location is not None:
         raise InputError(
@@ -971,10 +1018,15 @@ def split_indices(df, split: str = "paper", seed: int = 0, test_fraction: float 
         return np.flatnonzero(s == "train"), np.flatnonzero(s == "test")
     rs = np.random.RandomState(seed)
     if split == "packing":
+        if "run_id" not in df.columns:
+            raise ValueError("run_id: the dataset has no run_id column, which a split by packing needs")
         runs = df["run_id"].astype(str).to_numpy()
         uniq = np.unique(runs)
         if uniq.size < 2:
-            raise ValueError(f"split by packing needs ≥ 2 packings (run_id), the dataset has {uniq.size}")
+            raise ValueError(
+                f"run_id: a split by packing needs ≥ 2 packings, the dataset has {uniq.size} "
+                "(build it from several: gravelbed dataset --bridging A --bridging B ...)"
+            )
         try:  # the same by-packing split as gravelbed.datasets.combine
             from gravelbed.datasets import split_by_run
         except ImportError:
@@ -1075,11 +1127,18 @@ def train_dataset(
     ``split`` selects the train/test rows (see :func:`split_indices`). With ``cv_sizes`` the hidden
     size is chosen by cross-validation on the training rows (the curve goes into the report and
     the model). With ``honest`` and ≥ 2 packings, a second model is fitted on a split by packing
-    and its test scores are reported as well (the model saved is the one on ``split``)."""
+    and its test scores are reported as well (the model saved is the one on ``split``). The report and
+    the model say the ``scope`` of the scores and the interval (:func:`skill_scope`: ``"in-packing"``
+    unless ``split="packing"``) and, with a ``run_id`` column, which packings are on each side
+    (``run_ids``: {"train": [...], "test": [...]}). A split the dataset cannot give (by packing with
+    fewer than 2 packings) is a ``ValueError`` naming the dataset and the ``run_id`` field."""
     t0 = time.perf_counter()
     df, meta = read_dataset(path)
     features, fractions = dataset_features(df, meta)
-    tr, te = split_indices(df, split, seed=seed)
+    try:
+        tr, te = split_indices(df, split, seed=seed)
+    except ValueError as e:  # name the dataset: the error is about this file's rows
+        raise ValueError(f"{path}: {e}") from None
     X = df[features]
     y = df["porosity"].to_numpy(dtype=np.float64)
     groups = df["run_id"].astype(str).to_numpy() if "run_id" in df.columns else None
@@ -1106,13 +1165,22 @@ def train_dataset(
     est.fit(X.iloc[tr], y[tr], fraction_features=fractions, groups=None if groups is None else groups[tr])
     report["hidden"] = int(hidden)
     report["n_ensemble"] = int(n_ensemble)
+    report["scope"] = skill_scope(split)
     report["test"] = evaluate_model(est, df, meta, te)
+    report["test"]["scope"] = report["scope"]
     report["train"] = evaluate_model(est, df, meta, tr)
+    report["train"]["scope"] = "training rows"
+    if groups is not None:  # which packings each side holds (disjoint for a split by packing)
+        report["run_ids"] = {
+            "train": sorted(set(groups[tr].tolist())),
+            "test": sorted(set(groups[te].tolist())),
+        }
     if honest and split != "packing" and groups is not None and np.unique(groups).size >= 2:
         tr2, te2 = split_indices(df, "packing", seed=seed)
         est2 = PorosityFNN(hidden=hidden, n_ensemble=n_ensemble, random_state=seed, **params)
         est2.fit(X.iloc[tr2], y[tr2], fraction_features=fractions, groups=groups[tr2])
         report["packing_split_test"] = evaluate_model(est2, df, meta, te2)
+        report["packing_split_test"]["scope"] = HELD_OUT_PACKINGS
         report["packing_split_test"]["test_runs"] = sorted(set(groups[te2].tolist()))
     report["train_time_s"] = time.perf_counter() - t0
     sha = file_sha256(path)
@@ -1121,6 +1189,9 @@ def train_dataset(
         "class_edges_mm": meta.get("class_edges_mm"),
         "dataset": {"file": os.path.basename(str(path)), "sha256": sha, "meta": meta},
         "split": split,
+        # what the interval and test scores measure: planes of the training packings unless split by packing
+        "scope": report["scope"],
+        "run_ids": report.get("run_ids"),
         "metrics": {k: report[k] for k in ("test", "train", "packing_split_test") if k in report},
         "cv_curve": report.get("cv_curve"),
     }

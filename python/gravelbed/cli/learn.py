@@ -12,6 +12,9 @@ from rich.table import Table
 from ._app import app, err_console, guarded
 from ._app import out_console as console
 
+#: gravelbed.surrogate.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
+IN_PACKING = "in-packing"
+
 #: default of ``baselines --cpm-k``: gravelbed.predictors.CPM_K_POURED (not imported here: numpy); a test
 #: in tests/test_layering.py keeps the two equal
 CPM_K_POURED = 4.1
@@ -71,10 +74,22 @@ def train_cmd(
         max_iter=max_iter,
     )
     est.save(output)
-    cols = {f"test ({split} split)": rep["test"], "train": rep["train"]}
+    scope = rep["scope"]  # "in-packing" unless the split was by packing
+    cols = {f"test ({split} split, {scope})": rep["test"], "train": rep["train"]}
     if "packing_split_test" in rep:
-        cols["test (split by packing)"] = rep["packing_split_test"]
-    console.print(_metrics_table(f"FNN {dataset.name}: hidden {rep['hidden']}, K = {ensemble}", cols))
+        cols[f"test (split by packing, {rep['packing_split_test']['scope']})"] = rep["packing_split_test"]
+    title = f"FNN {dataset.name}: hidden {rep['hidden']}, K = {ensemble}"
+    console.print(_metrics_table(title, cols))
+    if scope == IN_PACKING:
+        console.print(
+            f"note: the {split}-split scores and the interval's coverage are in-packing (the test planes are "
+            "neighbours of training planes of the same packings): interpolation inside a packing, not a "
+            "skill on new beds" + ("; see the split by packing" if "packing_split_test" in rep else ""),
+            highlight=False,
+        )
+    if "run_ids" in rep:
+        ids = rep["run_ids"]
+        console.print(f"packings: {len(ids['train'])} in train, {len(ids['test'])} in test", highlight=False)
     if "cv_curve" in rep:
         t = Table(title="cross-validated RMSE by hidden size")
         t.add_column("hidden")
@@ -98,7 +113,7 @@ def evaluate_cmd(
     """Score a saved model on a dataset (R, RMSE, MAE as eqs. 24–26, interval coverage)."""
     import numpy as np
 
-    from ..surrogate import evaluate_model, file_sha256, load_model, read_dataset
+    from ..surrogate import evaluate_model, file_sha256, load_model, model_scope, read_dataset
 
     m = load_model(model)
     df, meta = read_dataset(dataset)
@@ -112,9 +127,22 @@ def evaluate_cmd(
         raise ValueError(f"{dataset} with model {model}: {e}") from None
     ds_sha = file_sha256(dataset)
     trained_on = (m.doc.get("dataset") or {}).get("sha256")
-    console.print(_metrics_table(f"{model.name} on {dataset.name} ({rows} rows)", {dataset.stem: res}))
+    # in-packing: rows of packings the model was trained on (by run_id where the model records them)
+    train_runs = (m.doc.get("run_ids") or {}).get("train")
+    if train_runs is not None and "run_id" in df.columns:
+        seen = bool(set(df["run_id"].astype(str).to_numpy()[idx]) & set(map(str, train_runs)))
+    else:
+        seen = trained_on == ds_sha and model_scope(m) == IN_PACKING
+    where = f", {IN_PACKING}" if seen else ""
+    console.print(_metrics_table(f"{model.name} on {dataset.name} ({rows} rows{where})", {dataset.stem: res}))
     if trained_on == ds_sha:
         console.print("note: this is the dataset the model was trained on")
+    if model_scope(m) == IN_PACKING:
+        console.print(
+            "note: the model's own scores and interval are in-packing (measured on planes of its training "
+            "packings)",
+            highlight=False,
+        )
     if res["out_of_range_rows"]:
         console.print(f"[yellow]{res['out_of_range_rows']} rows outside the training range[/yellow]")
 
@@ -140,14 +168,11 @@ def predict_cmd(
     """Predict the porosity of one grain-size composition."""
     import warnings
 
-    from ..porosity import _model_class_edges, default_location
-    from ..surrogate import load_model
+    from ..porosity import _model_class_edges
+    from ..surrogate import default_location, load_model, model_scope
 
     m = load_model(model)
-    try:
-        edges = _model_class_edges(m)
-    except ValueError:
-        edges = None
+    edges = _model_class_edges(m, required=False)  # None: the file records no classes (labels by name)
     names = list(m.fraction_features)
     if edges is not None:
         labels = [f"d < {edges[0]:g} mm"]
@@ -183,9 +208,11 @@ def predict_cmd(
         given += f", location = {row['location']:.4g} m{note}"
     console.print(f"inputs: {given}", highlight=False, soft_wrap=True)
     lv = level if level is not None else m.interval.get("level", float("nan"))
+    scope = model_scope(m)
     console.print(
-        f"porosity {d['porosity'][0]:.4f}  ({100 * lv:.0f}% interval "
-        f"{d['lower'][0]:.4f} – {d['upper'][0]:.4f})"
+        f"porosity {d['porosity'][0]:.4f}  ({100 * lv:.0f}% {scope} interval "
+        f"{d['lower'][0]:.4f} – {d['upper'][0]:.4f})",
+        highlight=False,
     )
 
 

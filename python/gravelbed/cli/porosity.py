@@ -123,6 +123,8 @@ def _render_sample(r: dict[str, Any], console) -> None:
     if sur is not None:
         where = "inside" if sur["in_domain"] else "OUTSIDE"
         iv = f" [{sur['lower']:.3f}–{sur['upper']:.3f}]" if sur["lower"] is not None else ""
+        if iv and sur.get("in_packing"):
+            iv += " (in-packing interval)"
         console.print(f"  surrogate {sur['porosity']:.3f}{iv}, {where} its training domain", highlight=False)
     ks = []
     for c in r["conductivity"]:
@@ -170,8 +172,13 @@ def porosity_cmd(
     ] = None,
     n0: Annotated[float, typer.Option("--n0", help="monosized porosity of the packing models")] = 0.36,
     frings_p_mm: Annotated[
-        float, typer.Option("--frings-p-mm", help="size (mm) of Frings' finer fraction p")
-    ] = 5.0,
+        list[float] | None,
+        typer.Option(
+            "--frings-p-mm",
+            help="size (mm) of Frings' finer fraction p, one result row each; repeatable "
+            "(default: both readings of the sources, 5 and 0.5 mm)",
+        ),
+    ] = None,
     temperature: Annotated[
         float, typer.Option("--temperature", help="water temperature (°C) for the conductivity")
     ] = 20.0,
@@ -193,7 +200,10 @@ def porosity_cmd(
 
     def go():
         from ..porosity import check_output, read_and_predict, write_results
+        from ..predictors import FRINGS_P_READINGS_MM
         from ..samples import expand_paths
+
+        frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
         check_output(output)
         if statistics is not None and statistics.suffix.lower() != ".csv":
@@ -210,7 +220,7 @@ def porosity_cmd(
             location=location,
             level=level,
             n0=n0,
-            frings_p_mm=frings_p_mm,
+            frings_p_mm=frings,
             temperature_c=temperature,
         )
         for n in notes:
@@ -226,7 +236,7 @@ def porosity_cmd(
             "location": location,
             "level": level,
             "n0": n0,
-            "frings_p_mm": frings_p_mm,
+            "frings_p_mm": list(frings),
             "temperature_c": temperature,
             "percentile_fit": percentile_fit.value,
         }
