@@ -43,6 +43,7 @@ __all__ = [
     "InputError",
     "ModelFileError",
     "OutOfTrainingRangeWarning",
+    "OutsideDomainWarning",
     "PhysicalBoundsWarning",
     "PorosityFNN",
     "PortableModel",
@@ -88,6 +89,10 @@ class InputError(ValueError):
 
 class OutOfTrainingRangeWarning(UserWarning):
     """Some inputs lie outside the range the surrogate was trained on (it only holds there)."""
+
+
+class OutsideDomainWarning(UserWarning):
+    """Inputs unlike the training GSDs (range or distance test of the model's applicability domain)."""
 
 
 class PhysicalBoundsWarning(UserWarning):
@@ -365,6 +370,12 @@ class PortableModel:
         self.train_min = np.asarray(rng["min"], dtype=np.float64)
         self.train_max = np.asarray(rng["max"], dtype=np.float64)
         self.interval: dict[str, float] = dict(doc.get("interval") or {})
+        self.kind: str = str(doc.get("kind", "plane"))  # "plane": per-plane (in-packing); "sample": v2
+        self.domain = None
+        if doc.get("domain") is not None:
+            from .learn.domain import ApplicabilityDomain
+
+            self.domain = ApplicabilityDomain.from_doc(doc["domain"])
         self.doc = doc
         self.threads = 1  # chunks in a thread pool when > 1
         A, c, B, d = fold_network(self.x_mean, self.x_scale, self.W1, self.b1, self.W2, self.b2,
@@ -475,6 +486,7 @@ class PortableModel:
         M, stats = self._prepare(X, validate)
         if warn:
             self._warn_range(M, stats)
+            self.check_domain(M, warn=True)
         p = folded_forward(M, self._A, self._c, self._Bmean, self._dmean, threads=self.threads)[:, 0]
         return self._clip(p, warn)[0]
 
@@ -487,6 +499,9 @@ class PortableModel:
         mean = P.mean(axis=0)
         std = P.std(axis=0) if P.shape[0] > 1 else np.zeros_like(mean)
         half = self.interval_halfwidth(std, level)
+        dom = self.check_domain(M, warn=warn)
+        if dom is not None:
+            half = half * dom["widen"]
         lower = np.clip(mean - half, 0.0, 1.0)
         upper = np.clip(mean + half, 0.0, 1.0)
         mean, clipped = self._clip(mean, warn)
@@ -497,7 +512,28 @@ class PortableModel:
             "std": std,
             "clipped": clipped,
             "out_of_range": oor,
+            "inside_domain": ~oor if dom is None else dom["inside"],
+            "domain_distance": np.full(len(mean), np.nan) if dom is None else dom["distance"],
         }
+
+    def check_domain(self, M: np.ndarray, warn: bool = False) -> dict[str, np.ndarray] | None:
+        """The applicability-domain test of :class:`gravelbed.learn.domain.ApplicabilityDomain` on
+        prepared inputs M (None for a model without a domain); warns :class:`OutsideDomainWarning`."""
+        if self.domain is None:
+            return None
+        dom = self.domain.check(M)
+        out = ~dom["inside"]
+        if warn and out.any():
+            far = ~dom["in_range"]
+            warnings.warn(
+                f"{int(out.sum())} of {M.shape[0]} input rows lie outside the model's training domain "
+                f"({int(far.sum())} outside the input range, the others farther than "
+                f"{self.domain.threshold:.3g} (standardised) from every training GSD); their porosity "
+                f"is an extrapolation and their interval is widened by distance / threshold",
+                OutsideDomainWarning,
+                stacklevel=3,
+            )
+        return dom
 
     def interval_halfwidth(self, std: np.ndarray, level: float | None = None) -> np.ndarray:
         """Half-width q·(std + τ) of the calibrated interval; ``level`` other than the calibrated

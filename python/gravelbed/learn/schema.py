@@ -73,6 +73,16 @@ class _Interval(_Strict):
     tau: Annotated[float, Field(ge=0)]
 
 
+class _Domain(_Strict):
+    threshold: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    quantile: Annotated[float, Field(gt=0, le=1)]
+    mean: list[Finite]
+    scale: list[Positive]
+    min: list[Finite]
+    max: list[Finite]
+    points: Annotated[list[list[Finite]], Field(min_length=1, max_length=100_000)]
+
+
 class _ModelDoc(_Strict):
     format: str
     format_version: int
@@ -82,6 +92,7 @@ class _ModelDoc(_Strict):
     members: Annotated[list[_Member], Field(min_length=1, max_length=1000)]
     training_range: _Range
     interval: _Interval | dict[str, Any] | None = None
+    domain: _Domain | None = None
 
 
 def _path(loc: tuple) -> str:
@@ -160,6 +171,15 @@ def _check_shapes(m: _ModelDoc, source: str) -> None:
             raise bad(f"members[{k}].b1", f"has {len(mem.b1)} values, expected {h} (as members[0])")
         if len(mem.W2) != h:
             raise bad(f"members[{k}].W2", f"has {len(mem.W2)} values, expected {h} hidden units")
+    if m.domain is not None:
+        for name in ("mean", "scale", "min", "max"):
+            if len(getattr(m.domain, name)) != p:
+                raise bad(
+                    f"domain.{name}", f"has {len(getattr(m.domain, name))} values, the model has {p} inputs"
+                )
+        for i, row in enumerate(m.domain.points):
+            if len(row) != p:
+                raise bad(f"domain.points[{i}]", f"has {len(row)} values, the model has {p} inputs")
     edges = m.input_schema.class_edges_mm
     if edges is not None and any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
         raise bad("input_schema.class_edges_mm", f"{edges} must increase")

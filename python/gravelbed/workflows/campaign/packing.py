@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ...fileio import atomic_write, atomic_write_text
+from ...grains.descriptors import PSI_EDGES, scale_free_descriptors
 from ...gsd import d_max as gsd_d_max
 from ...gsd import d_min as gsd_d_min
 from ...gsd import mean_grain_volume
@@ -51,8 +52,6 @@ __all__ = [
 
 G = 9.81
 ASSUMED_POROSITY = 0.40
-#: ½-φ grid of D/D50 (log2 units) for the class fractions of the table: open classes below/above
-PSI_EDGES = np.arange(-4.0, 3.0 + 1e-9, 0.5)
 
 
 @dataclass(frozen=True)
@@ -180,21 +179,12 @@ def _sample_of_grains(d_m: np.ndarray):
 
 
 def gsd_descriptors(sample, d50_ref: float, nominal_d50_mm: float, d_min: float, d_max: float) -> dict:
-    """Scale-free descriptors of a sample at the reference scale (mm), plus those in the user's mm."""
-    fw = sample.folk_ward()
-    pc = sample.percentiles((10, 16, 50, 84, 90))
-    d50 = pc["D50"]
+    """Scale-free descriptors of a sample at the reference scale (:func:`scale_free_descriptors`), plus the
+    packed D50 over the reference, D50 and the fraction finer than 2 mm in the user's mm, and D_max/D_min."""
+    free = scale_free_descriptors(sample)
+    d50 = sample.percentiles((50,))["D50"]
     out = {"d50_packed_over_ref": d50 / (1000.0 * d50_ref)}
-    for k in ("D10", "D16", "D84", "D90"):
-        out[f"{k.lower()}_rel"] = pc[k] / d50
-    mo = sample.moments()["geometric"]
-    out["sigma_g"] = mo["sigma_g"]
-    out["fw_sorting_phi"] = fw["sorting_phi"]
-    out["fw_skewness"] = fw["skewness"]
-    out["fw_sigma_g"] = fw["sigma_g"]
-    uc = sample.uniformity()
-    out["cu"], out["cc"] = uc["Cu"], uc["Cc"]
-    out["fines_lt_d50_10"] = float(sample.fraction_finer(d50 / 10.0))
+    out.update({k: v for k, v in free.items() if not k.startswith("frac_psi")})
     # at the point's nominal D50: 2 mm in the user's units is 2 · d50/nominal mm here
     if math.isfinite(nominal_d50_mm) and nominal_d50_mm > 0:
         out["d50_mm"] = nominal_d50_mm * d50 / (1000.0 * d50_ref)
@@ -202,12 +192,7 @@ def gsd_descriptors(sample, d50_ref: float, nominal_d50_mm: float, d_min: float,
     else:
         out["d50_mm"] = out["fines_lt_2mm"] = float("nan")
     out["dmax_dmin"] = d_max / d_min
-    psi = np.log2(d50) + PSI_EDGES
-    fr = sample.class_fractions(2.0**psi)
-    out[f"frac_psi_lt_{PSI_EDGES[0]:g}"] = float(fr[0])
-    for a, b, x in zip(PSI_EDGES[:-1], PSI_EDGES[1:], fr[1:-1], strict=True):
-        out[f"frac_psi_{a:g}_{b:g}"] = float(x)
-    out[f"frac_psi_ge_{PSI_EDGES[-1]:g}"] = float(fr[-1])
+    out.update({k: v for k, v in free.items() if k.startswith("frac_psi")})
     return out
 
 

@@ -1,0 +1,103 @@
+"""Applicability domain of a sample-level surrogate: is a new grain size distribution like the ones the
+model was trained on? (numpy only: it runs on every prediction.)
+
+Two tests, both on the model inputs standardised by the training mean and standard deviation:
+
+* **range** — every input inside [min, max] of the training rows (the paper: the network "is strictly
+  applied for the same variable range");
+* **distance** — the Euclidean distance to the nearest training row is at most ``threshold``, the
+  ``quantile`` (default 0.95) of the same distance measured for each training row to the rows of *other*
+  grain size distributions (its own replicate seeds excluded). A point inside the range box can still sit
+  in a hole of the design — the corner the grain budget cut, or between two families — and this catches it.
+
+Outside (either test), a prediction is flagged and its interval widened by the factor
+``max(1, distance / threshold)``: the calibration of the interval (split-conformal on held-out GSDs) holds
+only inside the domain, and the widening is a stated heuristic, not a coverage guarantee.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ApplicabilityDomain"]
+
+_CHUNK = 4096
+
+
+def _nearest(Z: np.ndarray, T: np.ndarray, tt: np.ndarray) -> np.ndarray:
+    """Distance from each row of Z to its nearest row of T (‖z‖² + ‖t‖² − 2 z·t, in row chunks)."""
+    out = np.empty(Z.shape[0])
+    for s in range(0, Z.shape[0], _CHUNK):
+        z = Z[s : s + _CHUNK]
+        d2 = (z * z).sum(axis=1)[:, None] + tt[None, :] - 2.0 * (z @ T.T)
+        out[s : s + _CHUNK] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+    return out
+
+
+@dataclass(frozen=True)
+class ApplicabilityDomain:
+    """Training domain: per-input range (raw units), standardisation, the standardised training rows and
+    the distance threshold (standardised units)."""
+
+    lo: np.ndarray
+    hi: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
+    points: np.ndarray
+    threshold: float
+    quantile: float
+
+    @classmethod
+    def fit(cls, X: np.ndarray, groups: np.ndarray, quantile: float = 0.95) -> ApplicabilityDomain:
+        """Domain of training rows X (n, p); ``groups`` names the GSD of each row (replicates share it)."""
+        X = np.asarray(X, dtype=np.float64)
+        groups = np.asarray(groups)
+        mean = X.mean(axis=0)
+        scale = X.std(axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        Z = (X - mean) / scale
+        d = np.empty(len(Z))
+        for i in range(len(Z)):
+            other = groups != groups[i]
+            d[i] = np.sqrt(((Z[other] - Z[i]) ** 2).sum(axis=1).min()) if other.any() else 0.0
+        return cls(X.min(axis=0), X.max(axis=0), mean, scale, Z, float(np.quantile(d, quantile)), quantile)
+
+    def check(self, M: np.ndarray) -> dict[str, np.ndarray]:
+        """Per row of raw inputs M (n, p): ``in_range``, ``distance`` (to the nearest training row,
+        standardised), ``inside`` (both tests pass) and ``widen`` (≥ 1, the interval factor)."""
+        M = np.asarray(M, dtype=np.float64)
+        tol = 1e-9 + 1e-9 * np.abs(self.hi - self.lo)
+        in_range = np.all((M >= self.lo - tol) & (M <= self.hi + tol), axis=1)
+        Z = (M - self.mean) / self.scale
+        dist = _nearest(Z, self.points, (self.points * self.points).sum(axis=1))
+        near = dist <= self.threshold
+        widen = np.maximum(1.0, dist / self.threshold) if self.threshold > 0 else np.ones_like(dist)
+        return {"in_range": in_range, "distance": dist, "inside": in_range & near, "widen": widen}
+
+    # -- model file ------------------------------------------------------------------------------
+    def to_doc(self) -> dict[str, Any]:
+        return {
+            "method": "range + nearest training row (standardised inputs)",
+            "quantile": self.quantile,
+            "threshold": self.threshold,
+            "mean": self.mean.tolist(),
+            "scale": self.scale.tolist(),
+            "min": self.lo.tolist(),
+            "max": self.hi.tolist(),
+            "points": self.points.tolist(),
+        }
+
+    @classmethod
+    def from_doc(cls, doc: dict[str, Any]) -> ApplicabilityDomain:
+        return cls(
+            np.asarray(doc["min"], dtype=np.float64),
+            np.asarray(doc["max"], dtype=np.float64),
+            np.asarray(doc["mean"], dtype=np.float64),
+            np.asarray(doc["scale"], dtype=np.float64),
+            np.asarray(doc["points"], dtype=np.float64),
+            float(doc["threshold"]),
+            float(doc["quantile"]),
+        )
