@@ -25,6 +25,14 @@ def campaign(
         bool, typer.Option("--retry-failed", help="rerun packings recorded as failed or timeout")
     ] = False,
     plan: Annotated[bool, typer.Option("--plan", help="write the points table only, run nothing")] = False,
+    order: Annotated[
+        str,
+        typer.Option(
+            "--order",
+            help="design (the design's order) | cheapest (fewest estimated grains first: a campaign cut "
+            "short still spans every family)",
+        ),
+    ] = "design",
     store: Annotated[
         Path | None,
         typer.Option(
@@ -70,6 +78,7 @@ def campaign(
                 threads=threads,
                 scheduler=scheduler,
                 retry_failed=retry_failed,
+                order=order,
                 progress=prog,
                 log=lambda m: out_console.print(m, highlight=False),
             )

@@ -45,8 +45,22 @@ def _metrics_table(title: str, columns: dict[str, dict[str, Any]]) -> Table:
 @app.command("train")
 @guarded
 def train_cmd(
-    dataset: Path = typer.Argument(..., exists=True, dir_okay=False, help="dataset Parquet file"),  # noqa: B008
+    dataset: Path | None = typer.Argument(  # noqa: B008
+        None, exists=True, dir_okay=False, help="dataset Parquet file (per-plane model)"
+    ),
     output: Path = typer.Option(..., "-o", "--output", help="model JSON to write"),  # noqa: B008
+    campaign: str | None = typer.Option(  # noqa: B008
+        None,
+        "--campaign",
+        help="train the sample-level model on a campaign table (Parquet written by `gravelbed campaign`), "
+        "or 'shipped' for the one in the package (reproduces the shipped model without DEM)",
+    ),
+    select: bool = typer.Option(  # noqa: B008
+        True, "--select/--no-select", help="--campaign: choose the model by grouped cross-validation"
+    ),
+    skill: bool = typer.Option(  # noqa: B008
+        True, "--skill/--no-skill", help="--campaign: measure held-out skill for the model card"
+    ),
     hidden: int = typer.Option(8, "--hidden", help="hidden units (paper: 8)"),  # noqa: B008
     ensemble: int = typer.Option(
         5, "--ensemble", help="networks in the ensemble (interval from their spread)"
@@ -59,7 +73,13 @@ def train_cmd(
     max_iter: int = typer.Option(2000, "--max-iter"),  # noqa: B008
     honest: bool = typer.Option(True, "--honest/--no-honest", help="also report a split by packing"),  # noqa: B008
 ):
-    """Train the porosity FNN on a dataset and print a table like the paper's Tables 5/6."""
+    """Train the porosity FNN on a dataset (per-plane, the paper's Tables 5/6) or, with --campaign, the
+    sample-level model on a DEM campaign (held-out skill by grain size distribution)."""
+    if (dataset is None) == (campaign is None):
+        raise ValueError("give a DATASET (per-plane model) or --campaign TABLE|shipped (sample-level model)")
+    if campaign is not None:
+        _train_campaign(campaign, output, select, skill, ensemble, seed)
+        return
     from ..surrogate import train_dataset
 
     sizes = (2, 4, 6, 8, 12, 16) if cv else None
@@ -103,19 +123,127 @@ def train_cmd(
     )
 
 
+def _print_frame(title: str, df, cols: list[str] | None = None) -> None:
+    t = Table(title=title)
+    cols = [c for c in (cols or list(df.columns)) if c in df.columns]
+    for c in cols:
+        t.add_column(str(c), justify="left" if df[c].dtype == object else "right")
+    for r in df.to_dict(orient="records"):
+        cells = []
+        for c in cols:
+            v = r[c]
+            if isinstance(v, float):
+                cells.append("—" if math.isnan(v) else (f"{v:.4f}" if abs(v) < 100 else f"{v:.4g}"))
+            else:
+                cells.append(str(v))
+        t.add_row(*cells)
+    console.print(t)
+
+
+_SKILL_COLS = ["method", "n", "R", "RMSE", "MAE", "bias", "coverage", "width", "inside_domain"]
+
+
+def _print_skill(sk: dict) -> None:
+    names = {
+        "gsd": "held out by grain size distribution (grouped K-fold)",
+        "gsd_by_family": "held out by GSD, per family (surrogate)",
+        "family": "leave one family out",
+        "extrapolation": "extrapolation: fines-rich bimodal mixtures held out",
+    }
+    for k, df in sk["tables"].items():
+        cols = ["family", *_SKILL_COLS[1:]] if k == "gsd_by_family" else _SKILL_COLS
+        _print_frame(names.get(k, k), df, cols)
+    nf = sk["noise_floor"]
+    console.print(
+        f"seed-to-seed noise floor: {nf['sigma_seed']:.4f} "
+        f"({nf['gsds_with_replicates']} GSDs with replicate seeds)",
+        highlight=False,
+    )
+
+
+def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ensemble: int, seed: int) -> None:
+    from ..learn.campaign_training import train_from_campaign
+    from ..surrogate import PortableModel
+
+    path = None if campaign == "shipped" else Path(campaign)
+    est, rep = train_from_campaign(
+        path,
+        select=select,
+        skill=skill,
+        n_ensemble=ensemble,
+        seed=seed,
+        progress=lambda m: err_console.print(m),
+    )
+    PortableModel(rep["doc"], source=str(output)).save(output)
+    c = rep["campaign"]
+    console.print(f"campaign: {c['packings']} packings of {c['gsds']} GSDs {c['by_family']}", highlight=False)
+    if "selection" in rep:
+        _print_frame("model choice (grouped 5-fold CV RMSE)", rep["selection"],
+                     ["candidate", "portable", "rmse", "rmse_over_best_portable"])  # fmt: skip
+    if "skill" in rep:
+        _print_skill(rep["skill"])
+    ch = rep["doc"]["model_card"]["chosen"]
+    console.print(
+        f"wrote {output}: {ch} (K = {ensemble}, trained in {est.fit_time_s_:.1f} s)", highlight=False
+    )
+
+
+def _evaluate_by(m, model: Path, by: str, campaign: str | None) -> None:
+    from ..learn.campaign_data import SHIPPED_DESIGN, shipped_path
+    from ..learn.skill import skill_tables
+    from ..workflows.campaign.design import load_design
+
+    if m.kind != "sample":
+        raise ValueError(f"{model}: --by needs a sample-level model (this one is per-plane)")
+    tr = m.doc.get("training") or {}
+    params = {k: tr[k] for k in ("feature_set", "hidden", "alpha", "n_ensemble", "level", "cv", "max_iter")
+              if k in tr}  # fmt: skip
+    from ..learn.campaign_data import load_campaign
+
+    data = load_campaign(None if campaign is None else Path(campaign))
+    schemes = ("gsd",) if by == "gsd" else ("family", "extrapolation")
+    sk = skill_tables(data, params, load_design(shipped_path(SHIPPED_DESIGN)), schemes=schemes,
+                      progress=lambda msg: err_console.print(msg))  # fmt: skip
+    console.print(
+        f"{model.name}: its training settings {params}, refitted on each training side", highlight=False
+    )
+    _print_skill(sk)
+
+
 @app.command("evaluate")
 @guarded
 def evaluate_cmd(
     model: Path = typer.Argument(..., exists=True, dir_okay=False),  # noqa: B008
-    dataset: Path = typer.Argument(..., exists=True, dir_okay=False),  # noqa: B008
+    dataset: Path | None = typer.Argument(None, exists=True, dir_okay=False),  # noqa: B008
     rows: str = typer.Option("test", "--rows", help="test | train | all (by the dataset's split column)"),  # noqa: B008
+    by: str | None = typer.Option(  # noqa: B008
+        None,
+        "--by",
+        help="sample-level model: held-out skill on the campaign, by gsd (grouped K-fold) or family "
+        "(leave one family out, and the fines-rich extrapolation fold)",
+    ),
+    campaign: Path | None = typer.Option(  # noqa: B008
+        None,
+        "--campaign",
+        exists=True,
+        dir_okay=False,
+        help="--by: campaign table (default: the shipped one)",
+    ),
 ):
-    """Score a saved model on a dataset (R, RMSE, MAE as eqs. 24–26, interval coverage)."""
+    """Score a saved model on a dataset (R, RMSE, MAE as eqs. 24–26, interval coverage), or with --by its
+    skill on campaign packings it never saw (refitted on each training side with the model's settings)."""
     import numpy as np
 
     from ..surrogate import evaluate_model, file_sha256, load_model, model_scope, read_dataset
 
     m = load_model(model)
+    if by is not None:
+        if by not in ("gsd", "family"):
+            raise ValueError(f"--by {by!r}: must be gsd or family")
+        _evaluate_by(m, model, by, None if campaign is None else str(campaign))
+        return
+    if dataset is None:
+        raise ValueError("give a DATASET to score the model on, or --by gsd|family")
     df, meta = read_dataset(dataset)
     if rows == "all" or "split" not in df.columns:
         idx = np.arange(len(df))

@@ -109,8 +109,11 @@ def train_from_campaign(
         "not_for": "single planes or positions in a bed (use the per-plane, in-packing models of `gravelbed "
         "reproduce`), cohesive or non-spherical sediments, GSDs outside the training domain (flagged)",
         "training_domain": _domain_card(data, est.features, X),
-        "campaign": {"file": Path(data.source).name, "sha256": data.sha256,
-                     "design_sha256": data.meta.get("design_sha256")},  # fmt: skip
+        "campaign": {
+            "file": Path(data.source).name,
+            "sha256": data.sha256,
+            "design_sha256": data.meta.get("design_sha256"),
+        },  # fmt: skip
         "chosen": chosen,
         "held_out_skill": {k: v for k, v in metrics.items() if k in ("gsd", "noise_floor")},
         "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),

@@ -174,12 +174,14 @@ def skill_tables(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Held-out skill per scheme: a DataFrame per scheme with one row per method (the surrogate, the
-    training mean, every formula when ``design`` is given) scored on the same held-out packings, plus the
-    noise floor. Also per-family rows of the surrogate under ``gsd``."""
+    training mean, every formula when ``design`` is the design that drew the campaign) scored on the same
+    held-out packings, plus the noise floor. Also per-family rows of the surrogate under ``gsd``."""
     import pandas as pd
 
     floor = noise_floor(data)
-    formulas = formula_table(data, design) if design is not None else None
+    # the formulas need each packing's GSD, rebuilt from the design that drew it (same design hash only)
+    same = design is not None and data.meta.get("design_sha256") == getattr(design, "sha256", None)
+    formulas = formula_table(data, design) if same else None
     tables = {}
     for scheme in schemes:
         cv = cross_validated(data, params, scheme, n_splits, seed, progress)

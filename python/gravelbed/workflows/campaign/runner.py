@@ -231,6 +231,7 @@ def run_campaign(
     progress: Callable[[CampaignStatus], None] | None = None,
     log: Callable[[str], None] = print,
     store: str | Path | None = None,
+    order: str = "design",
 ) -> CampaignResult:
     """Run every packing of the design into ``outdir`` (resumable) and write the campaign tables.
 
@@ -240,7 +241,8 @@ def run_campaign(
     time; for tests and debugging). ``store``: a folder of finished results by scenario fingerprint
     (result and profile of each packing, no snapshots), consulted before a packing runs and filled when it
     ends; committed with the design (``data/campaign/``), it carries a campaign across sessions and
-    machines."""
+    machines. ``order``: ``"design"`` (points in design order) or ``"cheapest"`` (fewest estimated grains
+    first, ties in design order), so that a campaign stopped early still spans every family."""
     out = Path(outdir)
     if executor is None:
         executor = "dask" if scheduler is not None else "local"
@@ -248,6 +250,8 @@ def run_campaign(
         raise ValueError(f"executor = {executor!r}: must be 'local', 'dask' or 'inline'")
     if jobs < 1:
         raise ValueError(f"jobs = {jobs}: must be ≥ 1")
+    if order not in ("design", "cheapest"):
+        raise ValueError(f"order = {order!r}: must be 'design' or 'cheapest'")
     if threads is None:
         threads = max(1, _cores() // jobs) if executor != "dask" else 1
     if executor == "local" and jobs * threads > _cores():
@@ -285,6 +289,8 @@ def run_campaign(
         notify(status)
 
     todo = list(unique.values())
+    if order == "cheapest":
+        todo.sort(key=lambda t: t.n_estimated)  # stable: ties keep the design order
     try:
         if executor == "inline":
             for t in todo:

@@ -1,0 +1,82 @@
+"""The applicability domain flags GSDs unlike the training ones (outside the input range, or far from every
+training GSD inside it), widens their interval, warns, and survives a save/load; a tampered domain in a
+model file is one clear error naming the field."""
+
+import functools
+import json
+
+import numpy as np
+import pytest
+
+from gravelbed.learn.domain import ApplicabilityDomain
+from gravelbed.learn.sample_model import SamplePorosityRegressor
+from gravelbed.learn.schema import ModelFileError
+from gravelbed.surrogate import OutsideDomainWarning, PortableModel, load_model
+
+
+@functools.cache
+def _fitted():
+    return _model(np.random.default_rng(3))
+
+
+def _model(rng):
+    # training GSDs on two separated clusters in a 9-input space: the gap between them is inside the range
+    a = rng.normal(-1.0, 0.15, size=(40, 9))
+    b = rng.normal(1.0, 0.15, size=(40, 9))
+    X = np.repeat(np.vstack([a, b]), 2, axis=0)
+    y = 0.35 + 0.02 * X[:, 0] + 0.002 * rng.standard_normal(len(X))
+    g = np.repeat(np.arange(80), 2)
+    return SamplePorosityRegressor(hidden=4, alpha=0.1, n_ensemble=2, cv=4, max_iter=300).fit(X, y, g), X
+
+
+def test_training_rows_are_inside_and_a_hole_in_the_range_is_outside():
+    est, X = _fitted()
+    m = PortableModel(est.to_doc())
+    d = m.check_domain(X)
+    assert d["in_range"].all() and d["inside"].mean() > 0.95
+    hole = np.zeros((1, 9))  # between the clusters: every input inside the range, far from every GSD
+    h = m.check_domain(hole)
+    assert h["in_range"][0] and not h["inside"][0] and h["widen"][0] > 1.5
+
+
+def test_outside_is_flagged_widened_and_warned():
+    est, X = _fitted()
+    m = PortableModel(est.to_doc())
+    rows = np.vstack([X[:1], np.zeros((1, 9)), np.full((1, 9), 5.0)])
+    with pytest.warns(OutsideDomainWarning, match="2 of 3 input rows"):
+        d = m.predict_details(rows, validate=False, warn=False)
+        m.check_domain(rows, warn=True)
+    assert list(d["inside_domain"]) == [True, False, False]
+    w = d["upper"] - d["lower"]
+    assert w[1] > 1.5 * w[0] and w[2] > w[1]
+
+
+def test_domain_round_trips_through_the_model_file(tmp_path):
+    est, X = _fitted()
+    PortableModel(est.to_doc()).save(tmp_path / "m.json")
+    m = load_model(tmp_path / "m.json")
+    ref = ApplicabilityDomain.fit(X, np.repeat(np.arange(80), 2))
+    assert m.domain.threshold == pytest.approx(ref.threshold, rel=1e-12)
+    np.testing.assert_array_equal(m.check_domain(X)["inside"], ref.check(X)["inside"])
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d["domain"]["points"][3].__setitem__(2, float("nan")), "domain.points[3][2]"),
+        (lambda d: d["domain"]["points"][1].pop(), "domain.points[1]"),
+        (lambda d: d["domain"].__setitem__("threshold", -1.0), "domain.threshold"),
+        (lambda d: d["domain"]["scale"].pop(), "domain.scale"),
+    ],
+)
+def test_tampered_domain_is_one_clear_error(tmp_path, edit, field):
+    est, _ = _fitted()
+    doc = est.to_doc()
+    edit(doc)
+    p = tmp_path / "m.json"
+    p.write_text(json.dumps(doc).replace("NaN", '"nan"'))
+    if "nan" in p.read_text():
+        doc2 = json.loads(p.read_text())
+        p.write_text(json.dumps(doc2))
+    with pytest.raises(ModelFileError, match=r"m\.json: " + field.replace("[", r"\[").replace("]", r"\]")):
+        load_model(p)

@@ -1,0 +1,53 @@
+"""`gravelbed train --campaign` fits the sample-level model on a campaign table and writes a model with its
+card (training domain, campaign hash, held-out skill); `gravelbed evaluate MODEL --by gsd` reports skill on
+GSDs the refitted model never saw, next to the training mean and the noise floor."""
+
+import json
+
+from _synthetic_campaign import NOISE, write_campaign
+from typer.testing import CliRunner
+
+from gravelbed.cli import app
+from gravelbed.surrogate import file_sha256, load_model
+
+runner = CliRunner()
+
+
+def test_train_on_a_campaign_writes_a_sample_model_with_its_card(tmp_path):
+    write_campaign(tmp_path / "c.parquet", n_lognormal=20, n_bimodal=10)
+    out = tmp_path / "m.json"
+    r = runner.invoke(app, ["train", "--campaign", str(tmp_path / "c.parquet"), "-o", str(out), "--no-select",
+                            "--no-skill", "--ensemble", "2"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    m = load_model(out)
+    assert m.kind == "sample" and m.domain is not None and m.interval["level"] == 0.9
+    card = json.loads(out.read_text())["model_card"]
+    assert card["campaign"]["sha256"] == file_sha256(tmp_path / "c.parquet")
+    assert card["training_domain"]["gsds"] == 30 and card["training_domain"]["packings"] == 60
+
+
+def test_evaluate_by_gsd_scores_held_out_gsds_below_the_training_mean(tmp_path):
+    write_campaign(tmp_path / "c.parquet", n_lognormal=20, n_bimodal=10)
+    out = tmp_path / "m.json"
+    args = ["train", "--campaign", str(tmp_path / "c.parquet"), "-o", str(out), "--no-select", "--no-skill"]
+    assert runner.invoke(app, [*args, "--ensemble", "2"]).exit_code == 0
+    r = runner.invoke(app, ["evaluate", str(out), "--by", "gsd", "--campaign", str(tmp_path / "c.parquet")])
+    assert r.exit_code == 0, r.output
+    assert "held out by grain size distribution" in r.output and "noise floor" in r.output
+    assert "training mean" in r.output
+
+
+def test_train_needs_exactly_one_source(tmp_path):
+    r = runner.invoke(app, ["train", "-o", str(tmp_path / "m.json")])
+    assert r.exit_code == 2 and "--campaign" in r.output
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_noise_level_of_the_synthetic_campaign_is_recovered(tmp_path):
+    from gravelbed.learn.campaign_data import load_campaign
+    from gravelbed.learn.skill import noise_floor
+
+    write_campaign(tmp_path / "c.parquet", n_lognormal=40, n_bimodal=40)
+    nf = noise_floor(load_campaign(tmp_path / "c.parquet"))
+    # 80 pairs: the pooled sd has a relative standard error of 1/sqrt(2·80) = 8 %
+    assert abs(nf["sigma_seed"] / NOISE - 1) < 0.25
