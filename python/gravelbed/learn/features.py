@@ -9,7 +9,10 @@ law's dimensionless groups are held (docs/campaign.md), so the model reads
 Two feature sets compete in model selection (:mod:`gravelbed.learn.sample_model`):
 
 * ``percentiles`` — ψ of D10, D16, D84, D90, Folk & Ward sorting and skewness, fraction finer than D50/10;
-* ``fractions`` — the sixteen ½-φ class fractions of log2(D/D50) (they sum to 1; the model checks it).
+* ``fractions`` — the sixteen ½-φ class fractions of log2(D/D50) (they sum to 1; the model checks it),
+  under identifier names (:data:`PSI_FRACTION_FEATURES`: ``frac_psi_-4_-3.5`` → ``frac_psi_m4_m3p5``),
+  because a model file's input names must be identifiers (:mod:`gravelbed.learn.schema`: they are
+  printed into the generated C and Fortran).
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ __all__ = [
     "FACTORS",
     "FEATURE_SETS",
     "PROTOCOLS",
+    "PSI_FRACTION_FEATURES",
     "feature_row",
     "features_from_sample",
     "feature_matrix",
@@ -51,10 +55,19 @@ _PERCENTILES = [
     "fines_lt_d50_10",
 ]
 
+
+def _identifier(column: str) -> str:
+    return column.replace("-", "m").replace(".", "p")
+
+
+#: model-input names of the ½-φ fractions (the descriptor columns of
+#: :func:`~gravelbed.grains.descriptors.psi_fraction_names` with '-' → 'm' and '.' → 'p': identifiers)
+PSI_FRACTION_FEATURES = [_identifier(c) for c in psi_fraction_names()]
+
 #: named input sets of the sample-level surrogate (order = column order of the model)
 FEATURE_SETS: dict[str, list[str]] = {
     "percentiles": _PERCENTILES + FACTORS,
-    "fractions": psi_fraction_names() + FACTORS,
+    "fractions": PSI_FRACTION_FEATURES + FACTORS,
 }
 
 
@@ -72,8 +85,10 @@ def feature_row(
     if not (isinstance(friction, (int, float)) and math.isfinite(friction) and 0.0 <= friction <= 10.0):
         raise ValueError(f"friction = {friction!r}: must be a finite number in [0, 10]")
     out = {f"psi_{k}": math.log2(float(descriptors[f"{k}_rel"])) for k in ("d10", "d16", "d84", "d90")}
-    for k in ("fw_sorting_phi", "fw_skewness", "fines_lt_d50_10", *psi_fraction_names()):
+    for k in ("fw_sorting_phi", "fw_skewness", "fines_lt_d50_10"):
         out[k] = float(descriptors[k])
+    for col, name in zip(psi_fraction_names(), PSI_FRACTION_FEATURES, strict=True):
+        out[name] = float(descriptors[col])
     out["friction"] = float(friction)
     out["vibrated"] = _protocol_code(protocol)
     return out
