@@ -28,6 +28,12 @@ entries of the Fortran module):
   range, 2: the porosity was clipped to [1e-6, 1 − 1e-6]); < 0 an error and ``poros`` is a quiet NaN
   (−1 nfrac mismatch, −2 NaN/inf input, −3 a fraction below −1e-12, −4 fractions not summing to 1 within
   the model's tolerance, the same ±1e-3 check as Python's).
+
+A sample-level model (``kind: "sample"``, issue 12's v2; the default of ``gravelbed export``) has inputs
+computed from a whole grain size distribution, not class fractions: :mod:`gravelbed.codegen_sample`
+writes its module (entries taking the host model's class edges and fractions, the applicability domain
+embedded, a warning bit 4 outside it); :func:`fortran_source`, :func:`c_sources` and the writers below
+dispatch to it on the model's ``kind``.
 """
 
 from __future__ import annotations
@@ -158,6 +164,10 @@ def export_spec(
     if not isinstance(model, PortableModel):
         src_path = Path(model)
         model = load_model(src_path)
+    if model.kind == "sample":
+        raise ValueError(
+            "model: a sample-level model; its numbers are gravelbed.codegen_sample.sample_export_spec"
+        )
     feats = list(model.features)
     fracs = list(model.fraction_features)
     _check_identifiers(feats, "input_schema.features")
@@ -239,6 +249,10 @@ def _sha256(path: Path) -> str:
 # ------------------------------------------------------------------------------------------ Fortran
 
 
+#: longest line of free-form Fortran (F2008 3.3.2.1)
+_F_LINE = 132
+
+
 def _f(v: float) -> str:
     """A double as a Fortran literal with 17 significant digits (exact round trip)."""
     return f"{float(v):.16e}_dp"
@@ -263,7 +277,13 @@ def _f_array(name: str, values, per_line: int = 3, chunk: int = 240) -> list[str
     for k, p in enumerate(parts, start=1):
         names.append(f"{name}_p{k}")
         out += stmt(names[-1], p)
-    out.append(f"  real(dp), parameter :: {name}({n}) = [{', '.join(names)}]")
+    line = f"  real(dp), parameter :: {name}({n}) = [{', '.join(names)}]"
+    if len(line) <= _F_LINE:
+        out.append(line)
+        return out
+    rows = [", ".join(names[i : i + per_line * 2]) for i in range(0, len(names), per_line * 2)]
+    out.append(f"  real(dp), parameter :: {name}({n}) = [ &")
+    out += [f"    {r}, &" for r in rows[:-1]] + [f"    {rows[-1]}]"]
     return out
 
 
@@ -308,8 +328,32 @@ def _header_lines(spec: ExportSpec, comment: str) -> list[str]:
     return lines
 
 
+def _load(model: PortableModel | str | os.PathLike) -> tuple[PortableModel, Path | None]:
+    if isinstance(model, PortableModel):
+        return model, None
+    return load_model(Path(model)), Path(model)
+
+
+def _sample(model, default_location: float | None):
+    """(model, source path) when ``model`` is a sample-level (v2) model, else None."""
+    from .codegen_sample import is_sample_model
+
+    m, path = _load(model)
+    if not is_sample_model(m):
+        return None
+    if default_location is not None:
+        raise ValueError("default_location: a sample-level model takes no location input; leave it out")
+    return m, path
+
+
 def fortran_source(model, default_location: float | None = None) -> str:
-    """Fortran 2008 module ``gravelbed_porosity_mod`` for ``model`` (a path or a PortableModel)."""
+    """Fortran 2008 module ``gravelbed_porosity_mod`` for ``model`` (a path or a PortableModel); a
+    sample-level model gets the API of :mod:`gravelbed.codegen_sample`."""
+    sample = _sample(model, default_location)
+    if sample is not None:
+        from .codegen_sample import sample_fortran_source
+
+        return sample_fortran_source(*sample)
     s = spec = export_spec(model, default_location)
     has_loc = s.loc_pos is not None
     p, H, K = len(s.features), s.n_hidden_total, s.n_members
@@ -648,12 +692,18 @@ def _c_prototypes(s: ExportSpec) -> list[str]:
 
 
 def c_sources(model, header_name: str = "gravelbed_porosity.h", default_location: float | None = None):
-    """(header, source) text of the C99 implementation for ``model`` (a path or a PortableModel)."""
+    """(header, source) text of the C99 implementation for ``model`` (a path or a PortableModel); a
+    sample-level model gets the API of :mod:`gravelbed.codegen_sample`."""
     if not header_name.isprintable() or any(ch in header_name for ch in '"\\*?/'):
         raise ValueError(
             f"output: header name {comment_text(header_name)!r} is printed into an #include and a comment; "
             "it may not hold a quote, backslash, '*', '?', '/' or a control character"
         )
+    sample = _sample(model, default_location)
+    if sample is not None:
+        from .codegen_sample import sample_c_sources
+
+        return sample_c_sources(sample[0], header_name, sample[1])
     s = export_spec(model, default_location)
     has_loc = s.loc_pos is not None
     p, H, K = len(s.features), s.n_hidden_total, s.n_members
