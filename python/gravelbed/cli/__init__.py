@@ -3,7 +3,8 @@ and rich.
 
     gravelbed pack SCENARIO.toml -o OUTDIR [--resume] [--threads N] [--engine native|liggghts|lammps]
     gravelbed export SNAPSHOT.h5 --format lammps-dump|vtk -o FILE
-    gravelbed export MODEL.json --format fortran|c -o gravelbed_porosity.f90|.c [--default-location L]
+    gravelbed export [MODEL.json | --model M] --format fortran|c -o gravelbed_porosity.f90|.c
+        (default model: the shipped sample-level one; per-plane models: [--default-location L])
     gravelbed import DUMP -o SNAPSHOT.h5 [--container-from SCENARIO.toml]
     gravelbed info SNAPSHOT.h5
     gravelbed demo [-o DIR]

@@ -21,32 +21,59 @@ class ExportFormat(StrEnum):
 
 @app.command()
 def export(
-    source: Annotated[
-        Path, typer.Argument(help="snapshot .h5 (lammps-dump, vtk) or model JSON (fortran, c)")
-    ],
     fmt: Annotated[ExportFormat, typer.Option("--format", "-f", help="output format")],
     output: Annotated[Path, typer.Option("-o", "--output", help="file to write (.c: the .h goes beside it)")],
+    source: Annotated[
+        Path | None,
+        typer.Argument(
+            help="snapshot .h5 (lammps-dump, vtk) or model JSON (fortran, c; default: the shipped model)"
+        ),
+    ] = None,
+    model: Annotated[
+        Path | None,
+        typer.Option(
+            "--model",
+            help="fortran/c: surrogate model JSON (gravelbed train; default: the shipped sample-level model)",
+        ),
+    ] = None,
     default_location: Annotated[
         float | None,
         typer.Option(
             "--default-location",
-            help="fortran/c: location l (m) used when the caller passes none (default: mid training range)",
+            help="fortran/c, per-plane models: location l (m) used when the caller passes none (default: "
+            "mid training range)",
         ),
     ] = None,
 ) -> None:
-    """Write a snapshot as a LAMMPS/LIGGGHTS dump or VTK file, or a surrogate model as Fortran or C source."""
+    """Write a snapshot as a LAMMPS/LIGGGHTS dump or VTK file, or a surrogate model as Fortran or C source
+    (by default the shipped sample-level model: porosity from the host model's grain size classes)."""
 
     def go():
         if fmt in (ExportFormat.fortran, ExportFormat.c):
             from ..codegen import write_c, write_fortran
 
+            if source is not None and model is not None:
+                fail("give the model once: as the argument or with --model")
+            path = model if model is not None else source
+            if path is None:
+                from ..learn.campaign_training import shipped_model_path
+
+                path = shipped_model_path()
+                if not path.is_file():
+                    fail(f"the shipped model {path} is not installed; pass --model MODEL.json")
             if fmt is ExportFormat.fortran:
-                write_fortran(source, output, default_location=default_location)
-                out_console.print(f"wrote {output} (Fortran module gravelbed_porosity_mod)", highlight=False)
+                write_fortran(path, output, default_location=default_location)
+                out_console.print(
+                    f"wrote {output} (Fortran module gravelbed_porosity_mod, from {path})", highlight=False
+                )
             else:
-                header, src = write_c(source, output, default_location=default_location)
-                out_console.print(f"wrote {header} and {src} (C99)", highlight=False)
+                header, src = write_c(path, output, default_location=default_location)
+                out_console.print(f"wrote {header} and {src} (C99, from {path})", highlight=False)
             return
+        if source is None:
+            fail(f"--format {fmt.value} exports a snapshot: give the snapshot .h5")
+        if model is not None:
+            fail("--model is for --format fortran|c (a surrogate model), not for snapshots")
         if default_location is not None:
             fail("--default-location is for --format fortran|c (a surrogate model), not for snapshots")
         from ..snapshot import Snapshot, write_lammps_dump, write_vtk
