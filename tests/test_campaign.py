@@ -359,3 +359,25 @@ def test_shipped_designs_load_and_meet_the_campaign_size():
     assert set(inside["protocol"]) == {"poured", "vibrated"}
     assert inside["friction"].min() < 0.25 and inside["friction"].max() > 0.55
     assert pts["fingerprint"].nunique() == len(pts)
+
+
+def test_order_cheapest_runs_the_fewest_grains_first(tmp_path, monkeypatch):
+    from gravelbed.workflows.campaign import runner
+
+    loaded = _design(tmp_path)
+    ran = []
+
+    def record(task, retry_failed=False):
+        ran.append(task)
+        return {"packing_id": task.packing_id, "status": "out_of_budget", "skipped": True}
+
+    monkeypatch.setattr(runner, "run_packing", record)
+    run_campaign(loaded, tmp_path / "c", executor="inline", log=lambda m: None, order="cheapest")
+    n = [t.n_estimated for t in ran]
+    assert (
+        len(ran) == 4
+        and n == sorted(n)
+        and n != [t.n_estimated for t in sorted(ran, key=lambda t: t.packing_id)]
+    )
+    with pytest.raises(ValueError, match="order"):
+        run_campaign(loaded, tmp_path / "d", executor="inline", log=lambda m: None, order="random")

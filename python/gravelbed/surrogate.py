@@ -53,6 +53,7 @@ __all__ = [
     "load_model",
     "default_location",
     "IN_PACKING",
+    "HELD_OUT_GSDS",
     "HELD_OUT_PACKINGS",
     "skill_scope",
     "model_scope",
@@ -81,6 +82,9 @@ was trained on (the paper's random split of planes): neighbouring planes are nea
 predicts a new bed."""
 HELD_OUT_PACKINGS = "held-out packings"
 """Scope of scores measured on whole packings the model never saw (``split="packing"``)."""
+HELD_OUT_GSDS = "held-out GSDs"
+"""Scope of a sample-level model's interval and scores: calibrated and measured on grain size distributions
+it never saw (all replicate seeds of a GSD held out together)."""
 
 
 class InputError(ValueError):

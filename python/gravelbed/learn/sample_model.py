@@ -213,7 +213,7 @@ class SamplePorosityRegressor:
         self, card: dict[str, Any] | None = None, metrics: dict[str, Any] | None = None
     ) -> dict[str, Any]:
         """The portable model document (``gravelbed-fnn`` format, sample-level inputs, domain, card)."""
-        from ..surrogate import FORMAT, FORMAT_VERSION, _gravelbed_version
+        from ..surrogate import FORMAT, FORMAT_VERSION, HELD_OUT_GSDS, _gravelbed_version
 
         f = self.fitted_
         feats = self.features
@@ -222,6 +222,7 @@ class SamplePorosityRegressor:
             "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "kind": "sample",
+            "scope": HELD_OUT_GSDS,
             "input_schema": {
                 "features": feats,
                 "fraction_features": fractions,
