@@ -18,6 +18,12 @@ What this module adds (see docs/surrogate.md):
   them. :func:`mlp_forward` is the whole evaluator (a few lines, easy to port to C/Fortran).
 * :func:`predict_porosity` — the Python API (``gravelbed train``, ``evaluate`` and ``predict`` are in
   :mod:`gravelbed.cli.learn`).
+* Two kinds of model file: per-plane (``kind`` absent or ``"plane"``: class fractions and a plane location,
+  the paper's network, in-packing skill) and sample-level (``kind: "sample"``, the shipped default v2 of
+  :mod:`gravelbed.learn.sample_model`: scale-free descriptors of a sample's grain size distribution plus
+  friction and protocol, an interval calibrated on held-out GSDs, an applicability domain).
+  :func:`load_shipped_model` reads the shipped one; :func:`sample_model_inputs` turns grain-size samples
+  into its inputs.
 """
 
 from __future__ import annotations
@@ -51,9 +57,15 @@ __all__ = [
     "fold_network",
     "folded_forward",
     "load_model",
+    "shipped_model_path",
+    "load_shipped_model",
+    "FRICTION_RANGE",
+    "check_factors",
+    "sample_model_inputs",
     "default_location",
     "IN_PACKING",
     "HELD_OUT_PACKINGS",
+    "HELD_OUT_GSDS",
     "skill_scope",
     "model_scope",
     "predict_porosity",
@@ -81,6 +93,14 @@ was trained on (the paper's random split of planes): neighbouring planes are nea
 predicts a new bed."""
 HELD_OUT_PACKINGS = "held-out packings"
 """Scope of scores measured on whole packings the model never saw (``split="packing"``)."""
+HELD_OUT_GSDS = "held-out GSDs"
+"""Scope of a sample-level model's interval and scores: calibrated and measured on packings of grain size
+distributions held out of training whole (grouped folds, :mod:`gravelbed.learn.sample_model`)."""
+
+FRICTION_RANGE = (0.0, 10.0)
+"""Grain friction (Coulomb coefficient, –) a sample-level model accepts as input (the bounds of
+:func:`gravelbed.learn.features.feature_row`); outside the model's training range the prediction is
+flagged by its applicability domain, not refused."""
 
 
 class InputError(ValueError):
@@ -557,6 +577,97 @@ def load_model(path: str | os.PathLike) -> PortableModel:
     return PortableModel.load(path)
 
 
+def shipped_model_path():
+    """Path of the shipped sample-level model (package data ``gravelbed/data/models/``), the default of
+    ``gravelbed porosity``, ``predict``, ``model-input``, ``report`` and the Python API."""
+    from .learn.campaign_training import shipped_model_path as _path
+
+    return _path()
+
+
+def load_shipped_model() -> PortableModel:
+    """The shipped sample-level model (:func:`shipped_model_path`); a missing or damaged file is a
+    :class:`ModelFileError` that says so."""
+    p = shipped_model_path()
+    if not os.path.isfile(p):
+        raise ModelFileError(
+            f"{p}: the shipped porosity model is missing from this installation; reinstall gravelbed, or "
+            "give a model file (--model) or use the formulas alone (--no-model)"
+        )
+    return PortableModel.load(p)
+
+
+def check_factors(friction: float | None = None, protocol: str | None = None) -> tuple[float, str]:
+    """The packing factors of a sample-level model, checked: ``friction`` (default
+    :data:`gravelbed.learn.features.DEFAULT_FRICTION`) a finite number in :data:`FRICTION_RANGE`,
+    ``protocol`` (default ``"poured"``) one of :data:`gravelbed.learn.features.PROTOCOLS`. A bad value is
+    a ValueError naming the option (``--friction``, ``--protocol``) and the allowed values."""
+    from .learn.features import DEFAULT_FRICTION, DEFAULT_PROTOCOL, PROTOCOLS
+
+    f = DEFAULT_FRICTION if friction is None else friction
+    lo, hi = FRICTION_RANGE
+    ok = isinstance(f, (int, float, np.floating, np.integer)) and not isinstance(f, bool)
+    if not (ok and math.isfinite(float(f)) and lo <= float(f) <= hi):
+        raise ValueError(
+            f"friction (--friction) = {f!r}: must be a grain friction coefficient in [{lo:g}, {hi:g}] "
+            f"(default {DEFAULT_FRICTION:g})"
+        )
+    pr = DEFAULT_PROTOCOL if protocol is None else protocol
+    if pr not in PROTOCOLS:
+        raise ValueError(f"protocol (--protocol) = {pr!r}: must be one of {', '.join(PROTOCOLS)}")
+    return float(f), str(pr)
+
+
+def _is_sample(x) -> bool:
+    from .grainsize import GrainSizeSample
+
+    return isinstance(x, GrainSizeSample)
+
+
+def sample_model_inputs(
+    model, X, friction: float | None = None, protocol: str | None = None
+) -> dict[str, np.ndarray] | Any:
+    """The inputs of a sample-level model (``kind: "sample"``) as columns {feature: (n,) array}.
+
+    ``X``: a :class:`~gravelbed.grainsize.GrainSizeSample` or a sequence of them (any absolute size: the
+    scale-free descriptors of :func:`gravelbed.learn.features.features_from_sample` are computed), or a
+    mapping / DataFrame of features; a mapping without ``friction`` or ``vibrated`` gets them from
+    ``friction`` / ``protocol`` (:func:`check_factors`: defaults 0.35 and poured). An array is returned
+    as it is (it must hold every input in ``model.features`` order; ``friction``/``protocol`` are then
+    refused, as they could not be applied)."""
+    from .learn.features import features_from_sample
+
+    samples = [X] if _is_sample(X) else None
+    if samples is None and isinstance(X, (list, tuple)) and X and all(_is_sample(s) for s in X):
+        samples = list(X)
+    if samples is not None:
+        fr, pr = check_factors(friction, protocol)
+        rows = [features_from_sample(s, fr, pr) for s in samples]
+        return {f: np.array([r[f] for r in rows], dtype=np.float64) for f in model.features}
+    keys = list(X.keys()) if hasattr(X, "keys") else None
+    if keys is None:
+        if friction is not None or protocol is not None:
+            raise InputError(
+                "friction and protocol apply to samples or a mapping of features without those columns, "
+                f"not to an array (give every input in the order {model.features})"
+            )
+        return X
+    given = {"friction": friction is not None, "vibrated": protocol is not None}
+    for col, opt in (("friction", "friction"), ("vibrated", "protocol")):
+        if col in keys and given[col]:
+            raise InputError(f"{opt} was given and the input also has a {col!r} column: give one")
+    fr, pr = check_factors(friction, protocol)
+    n = len(np.atleast_1d(np.asarray(X[keys[0]]))) if keys else 1
+    cols = {k: X[k] for k in keys}
+    if "friction" in model.features and "friction" not in keys:
+        cols["friction"] = np.full(n, fr)
+    if "vibrated" in model.features and "vibrated" not in keys:
+        from .learn.features import PROTOCOLS
+
+        cols["vibrated"] = np.full(n, float(PROTOCOLS.index(pr)))
+    return cols
+
+
 def default_location(model) -> float:
     """The plane location l (m) fed to a model that takes one when the caller gives none: the middle of the
     model's training range of ``location``, an interior plane (away from the floor, the walls and the
@@ -583,11 +694,14 @@ def skill_scope(split: str | None) -> str:
 def model_scope(model) -> str:
     """Scope of a model's interval and scores: the ``scope`` its file records, else derived from its
     ``split`` (:func:`skill_scope`); a model that records neither (hand-made, older files) counts as
-    :data:`IN_PACKING`, since nothing says it was measured on new beds."""
+    :data:`IN_PACKING`, since nothing says it was measured on new beds. A sample-level model
+    (``kind: "sample"``) is :data:`HELD_OUT_GSDS`."""
     doc = model.doc if hasattr(model, "doc") else dict(getattr(model, "metadata_", {}) or {})
     scope = doc.get("scope")
     if isinstance(scope, str) and scope:
         return scope
+    if doc.get("kind") == "sample":  # interval calibrated on grouped (whole-GSD) out-of-fold predictions
+        return HELD_OUT_GSDS
     return skill_scope(doc.get("split"))
 
 
@@ -599,34 +713,63 @@ def predict_porosity(
     level: float | None = None,
     validate: bool = True,
     location: float | None = None,
+    friction: float | None = None,
+    protocol: str | None = None,
 ):
     """Porosity from grain-size inputs with a trained surrogate.
 
-    ``model``: a path to a model JSON, a :class:`PortableModel` or a fitted :class:`PorosityFNN`.
-    ``X``: an (n, p) array in the model's feature order (``model.features``), one row (p,), or a
-    DataFrame / mapping with the feature names as columns (extra columns are ignored). A mapping without
-    a ``location`` column, for a model that takes one, gets ``location`` (m) or, by default, the middle
-    of the model's training range — the default of ``gravelbed predict``, ``porosity``, ``model-input``
-    and the Fortran/C export.
+    ``model``: a path to a model JSON, a :class:`PortableModel`, a fitted :class:`PorosityFNN`, or None
+    for the shipped sample-level model (:func:`load_shipped_model`).
+
+    ``X`` for a **sample-level** model (``model.kind == "sample"``, the shipped default): a
+    :class:`~gravelbed.grainsize.GrainSizeSample` (or a list of them; any absolute size), or a mapping /
+    DataFrame of its features (:func:`gravelbed.learn.features.features_from_sample` gives them all);
+    ``friction`` (default 0.35) and ``protocol`` ("poured" | "vibrated") fill the packing factors a
+    mapping lacks (:func:`sample_model_inputs`). With ``interval=True`` the interval is widened outside the
+    model's training domain (:meth:`PortableModel.predict_details` also says ``inside_domain`` and
+    ``domain_distance``; an :class:`OutsideDomainWarning` is raised for such rows).
+
+    ``X`` for a **per-plane** model: an (n, p) array in the model's feature order (``model.features``),
+    one row (p,), or a DataFrame / mapping with the feature names as columns (extra columns are ignored).
+    A mapping without a ``location`` column, for a model that takes one, gets ``location`` (m) or, by
+    default, the middle of the model's training range — the default of ``gravelbed predict``,
+    ``porosity``, ``model-input`` and the Fortran/C export.
+
     Raises :class:`InputError` for a mis-shaped input, missing columns, non-finite values,
     negative fractions or fractions that do not sum to 1 (± the model's tolerance).
     Returns an (n,) array, or with ``interval=True`` a tuple (porosity, lower, upper).
     """
-    if isinstance(model, (str, os.PathLike)):
+    if model is None:
+        model = load_shipped_model()
+    elif isinstance(model, (str, os.PathLike)):
         model = load_model(model)
     elif isinstance(model, PorosityFNN):
         model = model.portable()
     if not isinstance(model, PortableModel):
         raise TypeError(f"model must be a path, PortableModel or PorosityFNN, not {type(model).__name__}")
-    keys = list(X.keys()) if hasattr(X, "keys") else None
-    if "location" in model.features and keys is not None and "location" not in keys and keys:
-        n = len(np.atleast_1d(np.asarray(X[keys[0]])))
-        loc = default_location(model) if location is None else float(location)
-        X = {**{k: X[k] for k in keys}, "location": np.full(n, loc)}
-    elif location is not None:
-        raise InputError(
-            "location is for a mapping input without a 'location' column, of a model that takes it"
-        )
+    if model.kind == "sample":
+        if location is not None:
+            raise InputError("location is an input of a per-plane model; a sample-level model takes none")
+        X = sample_model_inputs(model, X, friction, protocol)
+    else:
+        if friction is not None or protocol is not None:
+            raise InputError(
+                f"friction and protocol are inputs of a sample-level model; {model.source} is per-plane"
+            )
+        if _is_sample(X) or (isinstance(X, (list, tuple)) and X and all(_is_sample(x) for x in X)):
+            raise InputError(
+                f"{model.source} is a per-plane model: it takes class fractions (and a location), not a "
+                "grain-size sample (gravelbed.porosity_from_sieve maps a sample onto its classes)"
+            )
+        keys = list(X.keys()) if hasattr(X, "keys") else None
+        if "location" in model.features and keys is not None and "location" not in keys and keys:
+            n = len(np.atleast_1d(np.asarray(X[keys[0]])))
+            loc = default_location(model) if location is None else float(location)
+            X = {**{k: X[k] for k in keys}, "location": np.full(n, loc)}
+        elif location is not None:
+            raise InputError(
+                "location is for a mapping input without a 'location' column, of a model that takes it"
+            )
     if interval:
         d = model.predict_details(X, level=level, validate=validate)
         return d["porosity"], d["lower"], d["upper"]
