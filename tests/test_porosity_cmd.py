@@ -50,7 +50,7 @@ def _rows(csv):
 
 def test_cli_without_model_predictors_get_their_declared_inputs(tmp_path):
     out = tmp_path / "out.csv"
-    r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out)])
+    r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out), "--no-model"])
     assert r.exit_code == 0, r.output
     df = _rows(out)
     b = df[df["sample"] == "binary"].set_index("method")
@@ -78,7 +78,7 @@ def test_cli_without_model_predictors_get_their_declared_inputs(tmp_path):
 def test_flags_follow_the_declared_validity_ranges(tmp_path):
     with pytest.warns(UserWarning):
         samples = read_samples(DATA / "sieve_wide.csv")
-    df = predict_samples(samples)  # one row per sample × method
+    df = predict_samples(samples, model=None)  # one row per sample × formula
     assert isinstance(df, pd.DataFrame) and len(df) == len(samples) * N_METHODS
     n_flagged = 0
     for s in samples:
@@ -213,7 +213,7 @@ def test_flags_do_not_flip_on_rounding():
 def test_summary_physical_flags_and_conductivity():
     with pytest.warns(UserWarning):
         samples = read_samples(DATA / "sieve_wide.csv")
-    res = {r["name"]: r for r in sample_results(samples)}
+    res = {r["name"]: r for r in sample_results(samples, model=None)}  # the formulas' recommendation
     riffle = res["riffle"]
     by = {p["method"]: p for p in riffle["predictions"]}
     lpm = by["LPM (n0 = 0.36)"]
@@ -252,7 +252,7 @@ def test_top_level_api_returns_dataframes():
         dir(gravelbed)
     )
     assert gravelbed.predict_samples is gravelbed.porosity_table
-    df = gravelbed.porosity_from_sieve([16, 8, 4, 2], [0, 40, 40, 20], pan=0.0, name="s")
+    df = gravelbed.porosity_from_sieve([16, 8, 4, 2], [0, 40, 40, 20], pan=0.0, name="s", model=None)
     assert isinstance(df, pd.DataFrame) and set(df["sample"]) == {"s"}
     assert len(df) == N_METHODS
     valid = df[df["valid"]]["porosity"].to_numpy()

@@ -5,22 +5,38 @@ For every sample (read by :mod:`gravelbed.samples`): each empirical predictor of
 declares (computed by ``predictors.sample_statistics``: D50 in mm, σφ by moments over the class φ
 mid-points, σg = 2^σφ, the fraction finer than each size of ``frings_p_mm``), the linear (LPM) and
 compressible (CPM) packing models on the sample's own classes (log mid-point diameters, monosized porosity
-n0), and, with ``--model``, the surrogate with its calibrated prediction interval. A sample outside a
-formula's working validity range or the surrogate's training range is *flagged* (the warnings are
-collected, not printed); so is every formula result outside :data:`PHYSICAL_RANGE`, each reading of
-Frings' ambiguous p (one row per reading, ``predictors.FRINGS_P_READINGS_MM``), and the interval of a
-per-plane surrogate that was not measured on held-out packings ("in-packing").
+n0), and the surrogate with its calibrated prediction interval: by default the shipped sample-level model
+(:data:`SHIPPED`, ``gravelbed/data/models/porosity-sample-v2.json``), or a user's model (``--model``, either
+kind), or none (``model=None``, ``--no-model``). A sample outside a formula's working validity range or the
+surrogate's training domain is *flagged* (the warnings are collected, not printed); so is every formula
+result outside :data:`PHYSICAL_RANGE`, each reading of Frings' ambiguous p (one row per reading,
+``predictors.FRINGS_P_READINGS_MM``), and the interval of a per-plane surrogate that was not measured on
+held-out packings ("in-packing").
 Writes a long CSV (one row per sample and method) and a JSON file that also holds the grain-size
 statistics of every sample (``out.json`` beside ``out.csv`` unless ``--json`` says otherwise).
 
-The surrogate takes the fractions in the model's own classes (``input_schema.class_edges_mm``, open-ended
-first and last class, as the datasets classify; checked against the file's classification first, see
-``_model_class_edges``) and the plane ``location`` when the model has it. A bulk sample has no location: by
-default :func:`gravelbed.surrogate.default_location` is used (the middle of the model's training range of
+**Sample-level model** (``kind: "sample"``, the shipped v2): its inputs are the scale-free descriptors of
+the sample's own curve (:func:`gravelbed.learn.features.features_from_sample`: ψ of D10, D16, D84, D90
+relative to D50, Folk & Ward sorting and skewness, the fraction finer than D50/10; no absolute size) and
+the packing factors ``friction`` (default :data:`gravelbed.learn.features.DEFAULT_FRICTION`) and
+``protocol`` (poured | vibrated). Every row says whether the sample lies inside the model's applicability
+domain (``domain`` = inside | outside, ``domain_distance`` = standardised distance to the nearest training
+GSD; :class:`gravelbed.learn.domain.ApplicabilityDomain`); outside it the row carries the flag ``domain``
+(mark ``D``) and its interval is widened by distance / threshold.
+
+**Recommended value** (:func:`summarise`): the sample-level surrogate's porosity when the sample lies inside
+its training domain and its value is not flagged (clipped or implausible); otherwise the median of the
+formulas valid for the sample (of all formulas when none is valid). ``basis`` says which, and why the
+surrogate was not used. A per-plane model (in-packing skill) is shown but never recommended.
+
+A per-plane surrogate takes the fractions in the model's own classes (``input_schema.class_edges_mm``,
+open-ended first and last class, as the datasets classify; checked against the file's classification first,
+see ``_model_class_edges``) and the plane ``location`` when the model has it. A bulk sample has no location:
+by default :func:`gravelbed.surrogate.default_location` is used (the middle of the model's training range of
 ``location``: an interior plane, away from floor, walls and surface, where the packing is bulk-like);
-``--location`` overrides it. The surrogate was trained on plane *area* fractions; for a random plane
-through an isotropic bed they equal the volume (= mass, one grain density) fractions (Delesse's
-principle), which is what a sieve gives.
+``--location`` overrides it. The surrogate was trained on plane *area* fractions; for a random plane through
+an isotropic bed they equal the volume (= mass, one grain density) fractions (Delesse's principle), which is
+what a sieve gives.
 """
 
 from __future__ import annotations
@@ -40,6 +56,10 @@ from gravelbed.fileio import atomic_write, atomic_write_text
 from gravelbed.grainsize import GrainSizeSample
 
 __all__ = [
+    "SHIPPED",
+    "resolve_model",
+    "parse_percentiles",
+    "surrogate_rows",
     "predict_samples",
     "sample_results",
     "porosity_table",
@@ -55,6 +75,11 @@ __all__ = [
     "write_results",
 ]
 
+
+SHIPPED = "shipped"
+"""The default of every ``model`` argument here: the shipped sample-level surrogate
+(:func:`gravelbed.surrogate.load_shipped_model`). ``model=None`` gives the formulas alone; a path or a
+:class:`gravelbed.surrogate.PortableModel` gives that model."""
 
 VALIDITY_REL_TOL = 5e-3
 """A statistic within 0.5 % of a validity bound counts as inside it: the flag is decided on the unrounded
@@ -108,12 +133,17 @@ def _frings_sizes(frings_p_mm) -> tuple[float, ...]:
 
 
 def _row(method: str, kind: str, value: float, flags: list[str], inputs: dict, codes=()) -> dict[str, Any]:
+    """One result row. ``lower``/``upper``/``level`` (the interval), ``domain`` (inside | outside the
+    surrogate's training domain) and ``domain_distance`` are the surrogate's; None for a formula."""
     return {
         "method": method,
         "kind": kind,
         "porosity": value,
         "lower": None,
         "upper": None,
+        "level": None,
+        "domain": None,
+        "domain_distance": None,
         "inputs": inputs,
         "flags": flags,
         "flag_codes": list(codes),
@@ -170,11 +200,19 @@ def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm) -> list
 
 def summarise(predictions: list[dict[str, Any]]) -> dict[str, Any]:
     """Median and range over the formulas (empirical predictors and packing models) with no flag, and
-    the recommended value: that median (robust to one odd formula), or, when no formula is valid for
-    the sample, the median of all of them, said so in ``basis``. Every reading of a formula whose input is
-    ambiguous (Frings' p) carries a flag, so none of them is counted as valid: one formula would otherwise
-    weigh twice. The surrogate is reported beside it (``surrogate``), with whether it lies inside the
-    formulas' range and whether its interval is in-packing (``in_packing``)."""
+    the recommended value with its ``basis`` and ``recommended_method`` ("surrogate" | "formulas"):
+
+    * the surrogate's porosity when it is a sample-level model (``model_kind`` "sample", interval measured
+      on held-out GSDs), the sample lies inside its training domain and its value carries no flag
+      (``clipped``, ``physical``): the model was trained on DEM packings of such GSDs, the formulas on other
+      beds each;
+    * otherwise the median of the formulas valid for the sample (robust to one odd formula), or, when none
+      is valid, the median of all of them, said so in ``basis``. Every reading of a formula whose input is
+      ambiguous (Frings' p) carries a flag, so none of them is counted as valid: one formula would
+      otherwise weigh twice. A per-plane surrogate (in-packing) is never recommended.
+
+    The surrogate is reported beside it (``surrogate``: porosity, interval and level, domain and distance,
+    whether it lies inside the formulas' range and whether its interval is in-packing)."""
     formulas = [p for p in predictions if p["kind"] in ("empirical", "packing")]
     valid = [p for p in formulas if not p["flags"]]
     use = valid or formulas
@@ -188,23 +226,53 @@ def summarise(predictions: list[dict[str, Any]]) -> dict[str, Any]:
         "n_formulas": len(formulas),
         "valid_methods": [p["method"] for p in valid],
         "recommended": med,
+        "recommended_method": "formulas",
     }
     if valid:
-        out["basis"] = f"median of the {len(valid)} of {len(formulas)} formulas valid for this sample"
+        formula_basis = f"median of the {len(valid)} of {len(formulas)} formulas valid for this sample"
     else:
-        out["basis"] = f"no formula is valid for this sample: median of all {len(formulas)}, use with caution"
+        formula_basis = (
+            f"no formula is valid for this sample: median of all {len(formulas)}, use with caution"
+        )
+    out["basis"] = formula_basis
     sur = [p for p in predictions if p["kind"] == "surrogate"]
     out["surrogate"] = None
-    if sur:
-        p = sur[0]
-        out["surrogate"] = {
-            "porosity": p["porosity"],
-            "lower": p["lower"],
-            "upper": p["upper"],
-            "in_domain": not any(c == "training" for c in p["flag_codes"]),
-            "inside_formula_range": out["min"] <= p["porosity"] <= out["max"],
-            "in_packing": "in-packing" in p["flag_codes"],
-        }
+    if not sur:
+        return out
+    p = sur[0]
+    in_domain = p.get("domain", "inside" if "training" not in p["flag_codes"] else "outside") == "inside"
+    sample_level = p.get("model_kind") == "sample"
+    dist = p.get("domain_distance")
+    out["surrogate"] = {
+        "method": p["method"],
+        "model_kind": p.get("model_kind", "plane"),
+        "porosity": p["porosity"],
+        "lower": p["lower"],
+        "upper": p["upper"],
+        "level": p.get("level"),
+        "in_domain": in_domain,
+        "domain_distance": dist,
+        "inside_formula_range": out["min"] <= p["porosity"] <= out["max"],
+        "in_packing": "in-packing" in p["flag_codes"],
+    }
+    bad = sorted({"clipped", "physical"} & set(p["flag_codes"]))
+    at = f" (distance {dist:.3g} to the nearest training GSD)" if dist is not None else ""
+    if sample_level and in_domain and not bad:
+        out["recommended"] = float(p["porosity"])
+        out["recommended_method"] = "surrogate"
+        out["basis"] = (
+            f"the sample-level surrogate: the sample lies inside its training domain{at}; formulas: "
+            f"{formula_basis} = {med:.3f}"
+        )
+    elif sample_level and not in_domain:
+        out["basis"] = f"{formula_basis} (the surrogate is not used: outside its training domain{at})"
+    elif sample_level:
+        out["basis"] = f"{formula_basis} (the surrogate is not used: its value is flagged {', '.join(bad)})"
+    else:
+        out["basis"] = (
+            f"{formula_basis} (a per-plane surrogate is shown, never recommended: in-packing skill)"
+        )
+    out["surrogate"]["recommended"] = out["recommended_method"] == "surrogate"
     return out
 
 
@@ -299,6 +367,9 @@ def surrogate_inputs(
 
 
 def _surrogate(model, samples, location, level, model_name: str) -> list[dict[str, Any]]:
+    """Rows of a per-plane model: the sample's fractions in the model's classes (+ location), flags for
+    every input outside the training range (``training``), clipping, implausible values and, unless the
+    model was scored on held-out packings, ``in-packing``."""
     from gravelbed.surrogate import IN_PACKING, model_scope
 
     scope = model_scope(model)
@@ -307,9 +378,11 @@ def _surrogate(model, samples, location, level, model_name: str) -> list[dict[st
     if not model.interval and level is not None:
         raise ValueError("--level was given but this model carries no prediction interval")
     raw = model.predict_members(X).mean(axis=0)  # unclipped ensemble mean, to flag clipping
+    dist = np.full(len(samples), np.nan)
     if model.interval:
         det = model.predict_details(X, level=level, warn=False)
         por, lo, hi = det["porosity"], det["lower"], det["upper"]
+        dist = det["domain_distance"]
     else:
         por = model.predict(X, warn=False)
         lo = hi = np.full(len(samples), np.nan)
@@ -340,7 +413,157 @@ def _surrogate(model, samples, location, level, model_name: str) -> list[dict[st
         inputs = {f: float(M[r, j]) for j, f in enumerate(model.features)}
         row = _row(f"surrogate ({model_name})", "surrogate", float(por[r]), flags, inputs, codes)
         row["lower"], row["upper"] = _num(lo[r]), _num(hi[r])
+        row["level"] = _interval_level(model, level)
+        row["domain"] = "outside" if "training" in codes else "inside"
+        row["domain_distance"] = _num(dist[r])
+        row["model_kind"] = "plane"
         out.append(row)
+    return out
+
+
+def _interval_level(model, level: float | None) -> float | None:
+    if not model.interval:
+        return None
+    return float(level) if level is not None else float(model.interval["level"])
+
+
+def _sample_surrogate(model, samples, friction, protocol, level, model_name: str) -> list[dict[str, Any]]:
+    """Rows of a sample-level model (``kind: "sample"``): each sample's scale-free descriptors and the
+    packing factors (:func:`gravelbed.surrogate.sample_model_inputs`), the porosity with its interval at
+    the model's level (or ``level``), and the applicability-domain test: ``domain`` inside | outside and
+    ``domain_distance``; outside, the flag ``domain`` names the inputs outside the training range and the
+    distance against the threshold, and says by how much the interval was widened."""
+    from gravelbed.surrogate import check_factors, sample_model_inputs
+
+    fr, pr = check_factors(friction, protocol)
+    X = sample_model_inputs(model, samples, fr, pr)
+    M = model.prepare(X)
+    if not model.interval and level is not None:
+        raise ValueError("--level was given but this model carries no prediction interval")
+    raw = model.predict_members(M).mean(axis=0)  # unclipped ensemble mean, to flag clipping
+    if model.interval:
+        det = model.predict_details(M, level=level, warn=False)
+        por, lo, hi = det["porosity"], det["lower"], det["upper"]
+    else:
+        por = model.predict(M, warn=False)
+        lo = hi = np.full(len(samples), np.nan)
+    dom = model.check_domain(M)
+    oor = model.out_of_range(M)
+    inside = ~oor if dom is None else dom["inside"]
+    dist = np.full(len(samples), np.nan) if dom is None else dom["distance"]
+    widen = np.ones(len(samples)) if dom is None else dom["widen"]
+    tmin, tmax = model.train_min, model.train_max
+    tol = 1e-9 + 1e-9 * np.abs(tmax - tmin)
+    out = []
+    for r in range(len(samples)):
+        flags, codes = [], []
+        if not inside[r]:
+            far = [
+                f"{f} = {M[r, j]:.4g} outside [{tmin[j]:.4g}, {tmax[j]:.4g}]"
+                for j, f in enumerate(model.features)
+                if M[r, j] < tmin[j] - tol[j] or M[r, j] > tmax[j] + tol[j]
+            ]
+            msg = "surrogate: outside its training domain"
+            if far:
+                msg += " (" + "; ".join(far) + ")"
+            if dom is not None:
+                msg += (
+                    f"; distance to the nearest training GSD {dist[r]:.3g} (threshold "
+                    f"{model.domain.threshold:.3g}, standardised inputs)"
+                )
+            msg += ": an extrapolation"
+            if model.interval:
+                msg += (
+                    f", its interval widened ×{widen[r]:.3g} (distance / threshold)"
+                    if widen[r] > 1.0
+                    else ", its interval not widened (near a training GSD)"
+                )
+            flags.append(msg)
+            codes.append("domain")
+        if abs(raw[r] - por[r]) > 1e-9:
+            flags.append(f"surrogate: prediction {raw[r]:.4g} outside (0, 1), clipped to {por[r]:.4g}")
+            codes.append("clipped")
+        phys = _physical_flag(float(por[r]), "surrogate")
+        flags, codes = flags + phys, codes + ["physical"] * len(phys)
+        inputs: dict[str, Any] = {f: float(M[r, j]) for j, f in enumerate(model.features)}
+        inputs["protocol"] = pr
+        row = _row(f"surrogate ({model_name})", "surrogate", float(por[r]), flags, inputs, codes)
+        row["lower"], row["upper"] = _num(lo[r]), _num(hi[r])
+        row["level"] = _interval_level(model, level)
+        row["domain"] = "inside" if inside[r] else "outside"
+        row["domain_distance"] = _num(dist[r])
+        row["model_kind"] = "sample"
+        out.append(row)
+    return out
+
+
+def surrogate_rows(
+    samples: list[GrainSizeSample],
+    model=SHIPPED,
+    *,
+    friction: float | None = None,
+    protocol: str | None = None,
+    level: float | None = None,
+) -> tuple[Any, list[dict[str, Any]]]:
+    """(the loaded model, one surrogate row per sample) for a sample-level model (default the shipped
+    one): the rows of :func:`sample_results` without the formulas — porosity, ``lower``/``upper`` at
+    ``level`` (default the model's), ``domain``, ``domain_distance``, ``inputs``, ``flags``. A per-plane
+    model is refused (ValueError): it takes class fractions, see ``gravelbed predict --fractions``."""
+    m, name = resolve_model(model)
+    if m is None:
+        raise ValueError("no model: surrogate_rows needs a sample-level model")
+    if m.kind != "sample":
+        raise ValueError(
+            f"--sample/--percentiles: {name} is a per-plane model: it takes the fractions of its classes "
+            "(--fractions) and a location, not a grain-size sample"
+        )
+    if not samples:
+        raise ValueError("no samples")
+    return m, _sample_surrogate(m, samples, friction, protocol, level, name)
+
+
+def resolve_model(model) -> tuple[Any, str]:
+    """(the loaded model or None, its label in the results) for a ``model`` argument: :data:`SHIPPED`
+    (the shipped sample-level model), None (no surrogate), a path to a model JSON or a loaded
+    :class:`gravelbed.surrogate.PortableModel`."""
+    from gravelbed.surrogate import load_model, load_shipped_model
+
+    if model is None:
+        return None, ""
+    if isinstance(model, str) and model == SHIPPED:
+        return load_shipped_model(), "shipped"
+    if isinstance(model, (str, os.PathLike)):
+        return load_model(model), Path(model).name
+    return model, "model"
+
+
+def parse_percentiles(text: str) -> dict[float, float]:
+    """``"D10=1.2,D50=6,D90=20"`` → {10: 1.2, 50: 6.0, 90: 20.0} (p % finer: size in mm), the input of
+    :meth:`GrainSizeSample.from_percentiles` (``gravelbed predict --percentiles``). A malformed item is a
+    ValueError naming ``--percentiles`` and the expected form."""
+    import re
+
+    form = "give D<p>=<size in mm> pairs separated by commas, e.g. D10=1.2,D50=6,D90=20"
+    out: dict[float, float] = {}
+    items = [t.strip() for t in str(text).split(",") if t.strip()]
+    if not items:
+        raise ValueError(f"--percentiles {text!r}: {form}")
+    for it in items:
+        m = re.fullmatch(r"[Dd]\s*(\d+(?:\.\d+)?)\s*=\s*([^=]+)", it)
+        if m is None:
+            raise ValueError(f"--percentiles: {it!r} is not D<p>=<size>; {form}")
+        p = float(m.group(1))
+        try:
+            d = float(m.group(2))
+        except ValueError:
+            raise ValueError(f"--percentiles: {it!r}: the size must be a number (mm); {form}") from None
+        if not (0.0 < p < 100.0) or not (math.isfinite(d) and d > 0):
+            raise ValueError(f"--percentiles: {it!r}: p must lie in (0, 100) and the size be > 0 mm")
+        if p in out:
+            raise ValueError(f"--percentiles: D{p:g} given twice")
+        out[p] = d
+    if len(out) < 2:
+        raise ValueError(f"--percentiles {text!r}: at least two percentiles are needed; {form}")
     return out
 
 
@@ -351,10 +574,12 @@ def _num(x) -> float | None:
 
 def sample_results(
     samples: list[GrainSizeSample],
-    model: str | os.PathLike | Any | None = None,
+    model: str | os.PathLike | Any | None = SHIPPED,
     *,
     location: float | None = None,
     level: float | None = None,
+    friction: float | None = None,
+    protocol: str | None = None,
     n0: float = 0.36,
     cpm_K: float = P.CPM_K_POURED,
     frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
@@ -369,8 +594,11 @@ def sample_results(
     ``predictors.FRINGS_P_READINGS_MM``); ``summary`` as :func:`summarise`; ``conductivity`` the rows of
     :func:`gravelbed.grains.conductivity.conductivity` at the recommended porosity (water at
     ``temperature_c``); ``statistics`` the sample's summary with the GRADISTAT statistics
-    (:func:`gravelbed.grains.statistics.gradistat`). ``model``: a path to a model JSON or a loaded
-    :class:`gravelbed.surrogate.PortableModel`."""
+    (:func:`gravelbed.grains.statistics.gradistat`). ``model``: :data:`SHIPPED` (default: the shipped
+    sample-level model), None (the formulas alone), a path to a model JSON or a loaded
+    :class:`gravelbed.surrogate.PortableModel`. ``friction`` and ``protocol`` are inputs of a sample-level
+    model (defaults 0.35, poured; :func:`gravelbed.surrogate.check_factors`), ``location`` of a per-plane
+    model that takes one; ``level`` the interval's (default the model's)."""
     from gravelbed.grains.conductivity import conductivity
     from gravelbed.grains.statistics import gradistat
 
@@ -378,17 +606,37 @@ def sample_results(
         raise ValueError("no samples")
     if not (0.0 < n0 < 1.0):
         raise ValueError(f"n0 = {n0}: the monosized porosity must lie in (0, 1)")
-    if model is None and (location is not None or level is not None):
-        raise ValueError("location and level are options of the surrogate: give a model (--model)")
-    sur: list[list[dict[str, Any]]] = [[] for _ in samples]
-    if model is not None:
-        from gravelbed.surrogate import load_model
+    given = [o for o, v in (("--location", location), ("--level", level), ("--friction", friction),
+                            ("--protocol", protocol)) if v is not None]  # fmt: skip
+    if model is None and given:
+        raise ValueError(
+            f"{', '.join(given)}: option(s) of the surrogate, but no model is used (--no-model); leave "
+            "them out, or drop --no-model"
+        )
+    if friction is not None or protocol is not None:
+        from gravelbed.surrogate import check_factors
 
-        name = Path(model).name if isinstance(model, (str, os.PathLike)) else "model"
-        m = load_model(model) if isinstance(model, (str, os.PathLike)) else model
-        if "location" not in m.features and location is not None:
-            raise ValueError("--location was given but this model does not take a location")
-        for i, row in enumerate(_surrogate(m, samples, location, level, name)):
+        check_factors(friction, protocol)  # a bad value is refused before any model is read
+    sur: list[list[dict[str, Any]]] = [[] for _ in samples]
+    m, name = resolve_model(model)
+    if m is not None:
+        if m.kind == "sample":
+            if location is not None:
+                raise ValueError(
+                    f"--location: {name} is a sample-level model, it reads the whole grain size distribution "
+                    "and takes no plane location (--location is for a per-plane model given with --model)"
+                )
+            rows = _sample_surrogate(m, samples, friction, protocol, level, name)
+        else:
+            if friction is not None or protocol is not None:
+                raise ValueError(
+                    f"--friction/--protocol: {name} is a per-plane model (class fractions and a plane "
+                    "location); friction and protocol are inputs of a sample-level model (the shipped one)"
+                )
+            if "location" not in m.features and location is not None:
+                raise ValueError("--location was given but this model does not take a location")
+            rows = _surrogate(m, samples, location, level, name)
+        for i, row in enumerate(rows):
             sur[i] = [row]
     results = []
     for s, srow in zip(samples, sur, strict=True):
@@ -418,6 +666,9 @@ _CSV_COLUMNS = (
     "porosity",
     "lower",
     "upper",
+    "level",
+    "domain",
+    "domain_distance",
     "D50_mm",
     "sigma_phi_moments",
     "sigma_phi_folk_ward",
@@ -477,6 +728,9 @@ def result_tables(results: list[dict[str, Any]]) -> dict[str, Any]:
                     "porosity": p["porosity"],
                     "lower": p["lower"],
                     "upper": p["upper"],
+                    "level": p.get("level"),
+                    "domain": p.get("domain"),
+                    "domain_distance": p.get("domain_distance"),
                     "D50_mm": st["D50_mm"],
                     "sigma_phi_moments": st["moments_logarithmic_sorting_phi"],
                     "sigma_phi_folk_ward": st["fw_sorting_phi"],
@@ -495,6 +749,7 @@ def result_tables(results: list[dict[str, Any]]) -> dict[str, Any]:
                 "sigma_phi_moments": st["moments_logarithmic_sorting_phi"],
                 "folk_1954_group": st["folk_1954_group"],
                 "recommended": sm["recommended"],
+                "recommended_method": sm.get("recommended_method", "formulas"),
                 "basis": sm["basis"],
                 "median_valid": sm["median"] if sm["n_valid"] else None,
                 "min_valid": sm["min"] if sm["n_valid"] else None,
@@ -502,10 +757,13 @@ def result_tables(results: list[dict[str, Any]]) -> dict[str, Any]:
                 "n_valid": sm["n_valid"],
                 "n_formulas": sm["n_formulas"],
                 "valid_methods": "; ".join(sm["valid_methods"]),
+                "surrogate_method": sur.get("method"),
                 "surrogate": sur.get("porosity"),
                 "surrogate_lower": sur.get("lower"),
                 "surrogate_upper": sur.get("upper"),
+                "surrogate_level": sur.get("level"),
                 "surrogate_in_domain": sur.get("in_domain"),
+                "surrogate_domain_distance": sur.get("domain_distance"),
             }
         )
         for c in r["conductivity"]:
@@ -536,6 +794,10 @@ _UNIT_HEADERS = {
     "porosity": "porosity (-)",
     "lower": "lower (-)",
     "upper": "upper (-)",
+    "level": "interval level (-)",
+    "domain_distance": "domain distance (standardised)",
+    "surrogate_level": "surrogate interval level (-)",
+    "surrogate_domain_distance": "surrogate domain distance (standardised)",
     "recommended": "recommended porosity (-)",
     "median_valid": "median of valid (-)",
     "min_valid": "min of valid (-)",
@@ -609,7 +871,7 @@ def write_results(
     if json_path is not None:
         doc = {
             "format": "gravelbed-porosity",
-            "format_version": 2,
+            "format_version": 3,
             "settings": settings or {},
             "samples": results,
         }
@@ -623,6 +885,7 @@ FLAG_MARKS = {
     "physical": "P",
     "ambiguous": "A",
     "training": "T",
+    "domain": "D",
     "clipped": "C",
     "in-packing": "I",
 }
@@ -630,7 +893,9 @@ FLAG_LEGEND = (
     "V: outside the formula's validity range",
     f"P: porosity outside the plausible range [{PHYSICAL_RANGE[0]:g}, {PHYSICAL_RANGE[1]:g}]",
     "A: formula input ambiguous in its sources (Frings' p: both readings shown)",
-    "T: surrogate input outside its training domain",
+    "T: surrogate input outside its training range (per-plane model)",
+    "D: surrogate outside its training domain (input range or distance to the training GSDs): an "
+    "extrapolation, interval widened",
     "C: surrogate output clipped to (0, 1)",
     "I: surrogate interval and scores in-packing (not measured on new beds)",
 )
@@ -648,9 +913,11 @@ def read_and_predict(
     header_row: int | None = None,
     skip_rows: int | None = None,
     percentile_method: str = "lognormal",
-    model=None,
+    model=SHIPPED,
     location: float | None = None,
     level: float | None = None,
+    friction: float | None = None,
+    protocol: str | None = None,
     n0: float = 0.36,
     frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
     temperature_c: float = 20.0,
@@ -675,6 +942,8 @@ def read_and_predict(
         model,
         location=location,
         level=level,
+        friction=friction,
+        protocol=protocol,
         n0=n0,
         frings_p_mm=frings_p_mm,
         temperature_c=temperature_c,
@@ -682,24 +951,28 @@ def read_and_predict(
     return smp, res, notes
 
 
-def predict_samples(samples: list[GrainSizeSample], model=None, **options) -> Any:
+def predict_samples(samples: list[GrainSizeSample], model=SHIPPED, **options) -> Any:
     """The porosity of ``samples`` by every method as a tidy DataFrame: one row per sample × method, with
-    the columns of the CSV (``sample``, ``method``, ``kind``, ``porosity``, ``lower``/``upper`` (the
-    surrogate's interval), ``D50_mm``, ``sigma_phi_moments``, ``sigma_phi_folk_ward``, ``inputs``,
-    ``flags``, ``file``) plus ``valid`` (no flag), ``flag_codes`` and the sample's ``recommended`` value and
-    its ``basis``. ``model``: a path to a model JSON or a loaded :class:`gravelbed.surrogate.PortableModel`;
-    ``options``: location, level, n0, cpm_K, frings_p_mm, temperature_c (as :func:`sample_results`, which
-    gives the per-sample statistics, summary and conductivity as well)."""
+    the columns of the CSV (``sample``, ``method``, ``kind``, ``porosity``, ``lower``/``upper``/``level``
+    (the surrogate's interval), ``domain`` (inside | outside its training domain) and ``domain_distance``,
+    ``D50_mm``, ``sigma_phi_moments``, ``sigma_phi_folk_ward``, ``inputs``, ``flags``, ``file``) plus
+    ``valid`` (no flag), ``flag_codes`` and the sample's ``recommended`` value, its ``recommended_method``
+    (surrogate | formulas) and ``basis``. ``model``: :data:`SHIPPED` (default, the shipped sample-level
+    surrogate), None (formulas only), a path to a model JSON or a loaded
+    :class:`gravelbed.surrogate.PortableModel`; ``options``: friction, protocol, location, level, n0, cpm_K,
+    frings_p_mm, temperature_c (as :func:`sample_results`, which gives the per-sample statistics, summary
+    and conductivity as well)."""
     res = sample_results(list(samples), model, **options)
     df = result_tables(res)["porosity"]
-    codes, valid, rec, basis = [], [], [], []
+    codes, valid, rec, how, basis = [], [], [], [], []
     for r in res:
         for p in r["predictions"]:
             codes.append(",".join(p["flag_codes"]))
             valid.append(not p["flags"])
             rec.append(r["summary"]["recommended"])
+            how.append(r["summary"]["recommended_method"])
             basis.append(r["summary"]["basis"])
-    return df.assign(valid=valid, flag_codes=codes, recommended=rec, basis=basis)
+    return df.assign(valid=valid, flag_codes=codes, recommended=rec, recommended_method=how, basis=basis)
 
 
 porosity_table = predict_samples
@@ -707,24 +980,32 @@ porosity_table = predict_samples
 
 
 def porosity_from_sieve(
-    sizes_mm, retained, pan: float = 0.0, name: str = "sample", model=None, **options
+    sizes_mm, retained, pan: float = 0.0, name: str = "sample", model=SHIPPED, **options
 ) -> Any:
     """Porosity by every method for one sieve analysis: apertures (mm) with the mass retained on each
-    sieve and the pan mass (any mass unit); a DataFrame as :func:`predict_samples`."""
+    sieve and the pan mass (any mass unit); a DataFrame as :func:`predict_samples` (default: the formulas
+    and the shipped surrogate; ``friction=``, ``protocol=`` its packing factors, ``model=None`` none)."""
     s = GrainSizeSample.from_sieve(sizes_mm, retained, pan=pan, name=name)
     return predict_samples([s], model, **options)
 
 
-def porosity_from_percentiles(percentiles, name: str = "sample", model=None, **options) -> Any:
-    """Porosity by every method for a sample given as percentiles {p: D_p mm} (a log-normal through the
-    given D50, :meth:`GrainSizeSample.from_percentiles`); a DataFrame as :func:`predict_samples`."""
-    s = GrainSizeSample.from_percentiles(percentiles, name=name)
+def porosity_from_percentiles(
+    percentiles, name: str = "sample", model=SHIPPED, method: str = "lognormal", **options
+) -> Any:
+    """Porosity by every method for a sample given as percentiles {p: D_p mm} (or the text
+    ``"D10=1.2,D50=6,D90=20"``, :func:`parse_percentiles`): a log-normal through the given D50
+    (``method="interpolate"``: the points of the curve; :meth:`GrainSizeSample.from_percentiles`); a
+    DataFrame as :func:`predict_samples` (default: the formulas and the shipped surrogate)."""
+    if isinstance(percentiles, str):
+        percentiles = parse_percentiles(percentiles)
+    s = GrainSizeSample.from_percentiles(percentiles, name=name, method=method)
     return predict_samples([s], model, **options)
 
 
-def porosity_from_files(*paths, model=None, layout: str = "auto", sheet=None, **options) -> Any:
+def porosity_from_files(*paths, model=SHIPPED, layout: str = "auto", sheet=None, **options) -> Any:
     """Porosity by every method for every sample in CSV/XLSX files (globs allowed; see
-    :mod:`gravelbed.samples`); a DataFrame as :func:`predict_samples`, with the ``file`` column."""
+    :mod:`gravelbed.samples`); a DataFrame as :func:`predict_samples` (default: the formulas and the
+    shipped surrogate), with the ``file`` column."""
     from gravelbed.samples import read_many
 
     read_keys = ("header_row", "skip_rows", "percentile_method")

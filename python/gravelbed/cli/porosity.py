@@ -25,6 +25,36 @@ class Layout(StrEnum):
     percentiles = "percentiles"
 
 
+#: gravelbed.learn.features.DEFAULT_FRICTION and PROTOCOLS (not imported here: numpy; tests/test_layering.py
+#: keeps the copies equal): the packing factors of the shipped sample-level surrogate, shown in --help
+DEFAULT_FRICTION = 0.35
+PROTOCOLS = ("poured", "vibrated")
+
+#: help texts of the surrogate options shared by ``porosity``, ``report``, ``predict`` and ``model-input``
+MODEL_HELP = (
+    "surrogate model JSON, either kind (gravelbed train; default: the shipped sample-level model "
+    "porosity-sample-v2.json)"
+)
+NO_MODEL_HELP = "the formulas only, no surrogate"
+FRICTION_HELP = (
+    f"grain friction coefficient, an input of a sample-level model (default {DEFAULT_FRICTION:g}; "
+    "accepted 0-10, outside the training range flagged)"
+)
+PROTOCOL_HELP = (
+    f"packing protocol, an input of a sample-level model: {' | '.join(PROTOCOLS)} (default poured)"
+)
+
+
+def model_argument(model: Path | None, no_model: bool) -> Any:
+    """The ``model`` argument of gravelbed.porosity for ``--model`` / ``--no-model``: the user's file,
+    None (formulas only) or "shipped" (gravelbed.porosity.SHIPPED, the default)."""
+    if model is not None and no_model:
+        raise ValueError("--model and --no-model: give one of them (--no-model: the formulas only)")
+    if no_model:
+        return None
+    return model if model is not None else "shipped"
+
+
 class PercentileFit(StrEnum):
     """How a percentile table becomes a curve (:meth:`GrainSizeSample.from_percentiles`)."""
 
@@ -35,7 +65,7 @@ class PercentileFit(StrEnum):
 def _short(method: str) -> str:
     """A column label for the wide console table: 'Wooster et al. (2008), σg' -> 'Wooster σg'."""
     if method.startswith("surrogate"):
-        return "FNN (interval)"
+        return "surrogate [interval]"
     head = method.split()[0]
     return head + (" " + method.split(", ")[-1] if ", " in method else "")
 
@@ -107,30 +137,53 @@ def _render_sample(r: dict[str, Any], console) -> None:
         iv = f"{p['lower']:.3f}–{p['upper']:.3f}" if p["lower"] is not None else ""
         t.add_row(p["method"], f"{p['porosity']:.3f}", iv, flag_marks(p))
     console.print(t, soft_wrap=False)
+    if sm.get("recommended_method") == "surrogate":
+        head = f"  recommended {sm['recommended']:.3f}: the surrogate (inside its training domain); formulas "
+    else:
+        head = f"  recommended {sm['recommended']:.3f}: formulas, "
     if sm["n_valid"]:
         console.print(
-            f"  recommended {sm['recommended']:.3f}: median of the {sm['n_valid']} of {sm['n_formulas']} "
-            f"valid formulas (range {sm['min']:.3f}–{sm['max']:.3f})",
+            f"{head}median of the {sm['n_valid']} of {sm['n_formulas']} valid {sm['median']:.3f} "
+            f"(range {sm['min']:.3f}–{sm['max']:.3f})",
             highlight=False,
         )
     else:
         console.print(
-            f"  recommended {sm['recommended']:.3f}: NO formula valid here, median of all "
+            f"{head}NO formula valid here, median of all {sm['median']:.3f} "
             f"(range {sm['min']:.3f}–{sm['max']:.3f})",
             highlight=False,
         )
     sur = sm["surrogate"]
     if sur is not None:
         where = "inside" if sur["in_domain"] else "OUTSIDE"
-        iv = f" [{sur['lower']:.3f}–{sur['upper']:.3f}]" if sur["lower"] is not None else ""
+        if sur.get("domain_distance") is not None:
+            where += f" its training domain (distance {sur['domain_distance']:.3g})"
+        else:
+            where += " its training domain"
+        iv = ""
+        if sur["lower"] is not None:
+            lv = f"{100 * sur['level']:.0f}% " if sur.get("level") is not None else ""
+            iv = f" [{lv}{sur['lower']:.3f}–{sur['upper']:.3f}]"
         if iv and sur.get("in_packing"):
             iv += " (in-packing interval)"
-        console.print(f"  surrogate {sur['porosity']:.3f}{iv}, {where} its training domain", highlight=False)
+        used = "" if sur.get("recommended") or sur.get("model_kind") != "sample" else ", not used"
+        console.print(f"  surrogate {sur['porosity']:.3f}{iv}, {where}{used}", highlight=False)
     ks = []
     for c in r["conductivity"]:
         short = {"Kozeny–Carman (Carrier 2003)": "Kozeny–Carman"}.get(c["method"], c["method"].split(" (")[0])
         ks.append(f"{short} {c['K_m_per_s']:.1e}" + ("" if c["valid"] else " V"))
     console.print(f"  K m/s at n = {sm['recommended']:.3f}: " + ", ".join(ks), highlight=False)
+
+
+def _model_setting(mod) -> str | None:
+    """The model as the settings record it: the user's path, the shipped file's path, or None."""
+    if mod is None:
+        return None
+    if mod == "shipped":
+        from ..surrogate import shipped_model_path
+
+        return f"{shipped_model_path()} (shipped)"
+    return str(mod)
 
 
 @app.command("porosity")
@@ -144,9 +197,10 @@ def porosity_cmd(
             "-o", "--output", help=".csv (one row per sample × method) or .xlsx (one sheet per table)"
         ),
     ],
-    model: Annotated[
-        Path | None, typer.Option("--model", help="surrogate model JSON (gravelbed train)")
-    ] = None,
+    model: Annotated[Path | None, typer.Option("--model", help=MODEL_HELP)] = None,
+    no_model: Annotated[bool, typer.Option("--no-model", help=NO_MODEL_HELP)] = False,
+    friction: Annotated[float | None, typer.Option("--friction", help=FRICTION_HELP)] = None,
+    protocol: Annotated[str | None, typer.Option("--protocol", help=PROTOCOL_HELP)] = None,
     layout: Annotated[Layout, typer.Option("--layout", help="file layout (default: detect)")] = Layout.auto,
     sheet: Annotated[
         str | None,
@@ -164,7 +218,8 @@ def porosity_cmd(
     location: Annotated[
         float | None,
         typer.Option(
-            "--location", help="plane location l (m) for the surrogate; default: mid training range"
+            "--location",
+            help="plane location l (m) for a per-plane surrogate (--model); default: mid training range",
         ),
     ] = None,
     level: Annotated[
@@ -195,8 +250,8 @@ def porosity_cmd(
         ),
     ] = None,
 ) -> None:
-    """Porosity of every sample by each predictor (and the surrogate with --model), a recommended
-    value with its basis, flags, and the hydraulic conductivity."""
+    """Porosity of every sample by each predictor and the shipped surrogate (with its interval and
+    training-domain flag), a recommended value with its basis, flags, and the hydraulic conductivity."""
 
     def go():
         from ..porosity import check_output, read_and_predict, write_results
@@ -206,6 +261,7 @@ def porosity_cmd(
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
         check_output(output)
+        mod = model_argument(model, no_model)
         if statistics is not None and statistics.suffix.lower() != ".csv":
             raise ValueError(f"{statistics}: --statistics writes a CSV file (.csv)")
         files = expand_paths(samples)
@@ -216,9 +272,11 @@ def porosity_cmd(
             header_row=header_row,
             skip_rows=skip_rows,
             percentile_method=percentile_fit.value,
-            model=model,
+            model=mod,
             location=location,
             level=level,
+            friction=friction,
+            protocol=protocol,
             n0=n0,
             frings_p_mm=frings,
             temperature_c=temperature,
@@ -232,9 +290,11 @@ def porosity_cmd(
             "sheet": sheet,
             "header_row": header_row,
             "skip_rows": skip_rows,
-            "model": str(model) if model else None,
+            "model": _model_setting(mod),
             "location": location,
             "level": level,
+            "friction": friction,
+            "protocol": protocol,
             "n0": n0,
             "frings_p_mm": list(frings),
             "temperature_c": temperature,

@@ -8,7 +8,16 @@ from typing import Annotated
 import typer
 
 from ._app import app, guard, out_console
-from .porosity import Layout, PercentileFit
+from .porosity import (
+    FRICTION_HELP,
+    MODEL_HELP,
+    NO_MODEL_HELP,
+    PROTOCOL_HELP,
+    Layout,
+    PercentileFit,
+    _model_setting,
+    model_argument,
+)
 
 
 @app.command("report")
@@ -17,9 +26,10 @@ def report_cmd(
         list[Path], typer.Argument(help="CSV or XLSX files of grain-size samples (globs allowed)")
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="HTML page to write (.html)")],
-    model: Annotated[
-        Path | None, typer.Option("--model", help="surrogate model JSON (gravelbed train)")
-    ] = None,
+    model: Annotated[Path | None, typer.Option("--model", help=MODEL_HELP)] = None,
+    no_model: Annotated[bool, typer.Option("--no-model", help=NO_MODEL_HELP)] = False,
+    friction: Annotated[float | None, typer.Option("--friction", help=FRICTION_HELP)] = None,
+    protocol: Annotated[str | None, typer.Option("--protocol", help=PROTOCOL_HELP)] = None,
     layout: Annotated[Layout, typer.Option("--layout", help="file layout (default: detect)")] = Layout.auto,
     sheet: Annotated[
         str | None,
@@ -35,7 +45,7 @@ def report_cmd(
         int | None, typer.Option("--skip-rows", help="rows above the header to skip (default: detect)")
     ] = None,
     location: Annotated[
-        float | None, typer.Option("--location", help="plane location l (m) for the surrogate")
+        float | None, typer.Option("--location", help="plane location l (m) for a per-plane surrogate")
     ] = None,
     level: Annotated[
         float | None, typer.Option("--level", help="interval level (default: the model's)")
@@ -58,6 +68,7 @@ def report_cmd(
 
         if output.suffix.lower() not in (".html", ".htm"):
             raise ValueError(f"{output}: the report is an HTML page: name it .html")
+        mod = model_argument(model, no_model)
         files = expand_paths(samples)
         smp, res, notes = read_and_predict(
             files,
@@ -66,18 +77,22 @@ def report_cmd(
             header_row=header_row,
             skip_rows=skip_rows,
             percentile_method=percentile_fit.value,
-            model=model,
+            model=mod,
             location=location,
             level=level,
+            friction=friction,
+            protocol=protocol,
             n0=n0,
             temperature_c=temperature,
         )
         settings = {
             "samples_files": [str(f) for f in files],
             "layout": layout.value,
-            "model": str(model) if model else None,
+            "model": _model_setting(mod),
             "location": location,
             "level": level,
+            "friction": friction,
+            "protocol": protocol,
             "n0": n0,
             "temperature_c": temperature,
             "percentile_fit": percentile_fit.value,

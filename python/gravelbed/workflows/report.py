@@ -3,10 +3,10 @@
 Per sample: the cumulative (% finer) and frequency (% per φ) curves on a mm axis with the φ scale on top,
 the GRADISTAT-level statistics (:func:`gravelbed.grains.statistics.gradistat`, Folk & Ward), the porosity
 of every formula with its flags and the spread over the valid ones (a dot chart and a table), the
-recommended value and its basis, the surrogate's interval when a model is given, and the hydraulic
-conductivity. The figures are PNGs inlined as base64 ``data:`` URIs and the style sheet is inline, so the
-page needs no network and no other file; a print style sheet puts each sample on its own page (print to
-PDF from the browser).
+recommended value and its basis, the surrogate (by default the shipped sample-level model) with its
+interval and its training-domain test, and the hydraulic conductivity. The figures are PNGs inlined as
+base64 ``data:`` URIs and the style sheet is inline, so the page needs no network and no other file; a
+print style sheet puts each sample on its own page (print to PDF from the browser).
 
 Domain code only: :func:`build_report` returns the HTML text, :func:`write_report` writes it atomically;
 the CLI (:mod:`gravelbed.cli.report`) prints.
@@ -237,18 +237,33 @@ def _statistics_html(st: dict[str, Any]) -> str:
     )
 
 
+def _domain_cell(p: dict[str, Any]) -> str:
+    """The surrogate's training-domain test ("inside (distance 0.37)"); empty for a formula."""
+    dom = p.get("domain")
+    if dom is None:
+        return ""
+    d = p.get("domain_distance")
+    text = html.escape(dom) + (f" (distance {d:.3g})" if d is not None else "")
+    return text if dom == "inside" else f"<span class='flag'>{text}</span>"
+
+
 def _porosity_html(r: dict[str, Any]) -> str:
     rows = []
     for p in r["predictions"]:
         iv = f"{p['lower']:.3f} – {p['upper']:.3f}" if p["lower"] is not None else ""
+        if iv and p.get("level") is not None:
+            iv += f" ({100 * p['level']:.0f} %)"
         flags = "<br>".join(html.escape(f) for f in p["flags"]) or "—"
         cls = " class='flagged'" if p["flags"] else ""
         rows.append(
             f"<tr{cls}><td>{html.escape(p['method'])}</td><td>{html.escape(p['kind'])}</td>"
             f"<td class='num'>{p['porosity']:.3f}</td><td class='num'>{iv}</td>"
-            f"<td class='small'>{flags}</td></tr>"
+            f"<td class='small'>{_domain_cell(p)}</td><td class='small'>{flags}</td></tr>"
         )
-    head = "<tr><th>method</th><th>kind</th><th>porosity</th><th>interval</th><th>flags</th></tr>"
+    head = (
+        "<tr><th>method</th><th>kind</th><th>porosity</th><th>interval</th><th>training domain</th>"
+        "<th>flags</th></tr>"
+    )
     return f"<table>{head}{''.join(rows)}</table>"
 
 
@@ -263,7 +278,9 @@ def _summary_html(r: dict[str, Any]) -> str:
     if sur is not None:
         iv = f" [{sur['lower']:.3f} – {sur['upper']:.3f}]" if sur["lower"] is not None else ""
         where = "inside" if sur["in_domain"] else "<span class='flag'>outside</span>"
-        text += f"<br>Surrogate: {sur['porosity']:.3f}{iv}, {where} its training domain."
+        d = sur.get("domain_distance")
+        at = f" (distance {d:.3g} to the nearest training GSD)" if d is not None else ""
+        text += f"<br>Surrogate: {sur['porosity']:.3f}{iv}, {where} its training domain{at}."
     return f"<div class='summary'>{text}</div>"
 
 
