@@ -11,6 +11,7 @@ from rich.table import Table
 
 from ._app import app, err_console, guarded
 from ._app import out_console as console
+from .porosity import FRICTION_HELP, MODEL_HELP, PROTOCOL_HELP, Layout
 
 #: gravelbed.surrogate.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
@@ -150,28 +151,119 @@ def evaluate_cmd(
 @app.command("predict")
 @guarded
 def predict_cmd(
-    model: Path = typer.Option(..., "--model", exists=True, dir_okay=False),  # noqa: B008
-    fractions: str = typer.Option(
-        ...,
+    model: Path | None = typer.Option(None, "--model", help=MODEL_HELP),  # noqa: B008
+    sample: Path | None = typer.Option(  # noqa: B008
+        None,
+        "--sample",
+        help="sample-level model: a grain-size sample file (CSV/XLSX, read as gravelbed porosity reads it); "
+        "one prediction per sample in it",
+    ),
+    percentiles: str | None = typer.Option(  # noqa: B008
+        None,
+        "--percentiles",
+        help="sample-level model: the sample as percentiles in mm, e.g. D10=1.2,D50=6,D90=20 (a log-normal "
+        "through the given D50, as gravelbed porosity reads a percentile table)",
+    ),
+    layout: Layout = typer.Option(Layout.auto, "--layout", help="--sample: file layout (default: detect)"),  # noqa: B008
+    friction: float | None = typer.Option(None, "--friction", help=FRICTION_HELP),  # noqa: B008
+    protocol: str | None = typer.Option(None, "--protocol", help=PROTOCOL_HELP),  # noqa: B008
+    fractions: str | None = typer.Option(  # noqa: B008
+        None,
         "--fractions",
-        help="comma-separated mass fractions of the model's classes, finest first (e.g. 0.2,0.8 for "
-        "d < 2 mm, d >= 2 mm); the error message names the classes a model takes",
-    ),  # noqa: B008
-    location: float | None = typer.Option(
+        help="per-plane model: comma-separated mass fractions of the model's classes, finest first (e.g. "
+        "0.2,0.8 for d < 2 mm, d >= 2 mm); the error message names the classes a model takes",
+    ),
+    location: float | None = typer.Option(  # noqa: B008
         None,
         "--location",
-        help="plane location l (m), if the model takes it (default: the middle of its training range, "
-        "as gravelbed porosity, model-input and the Fortran/C export use)",
-    ),  # noqa: B008
+        help="per-plane model: plane location l (m), if the model takes it (default: the middle of its "
+        "training range, as gravelbed porosity, model-input and the Fortran/C export use)",
+    ),
     level: float | None = typer.Option(None, "--level", help="interval level (default: the calibrated one)"),  # noqa: B008
 ):
-    """Predict the porosity of one grain-size composition."""
+    """Predict the porosity of one grain-size sample (the shipped sample-level model) or composition."""
+    from ..surrogate import load_model, load_shipped_model
+
+    m = load_model(model) if model is not None else load_shipped_model()
+    if m.kind == "sample":
+        _predict_sample(m, model, sample, percentiles, layout.value, friction, protocol, fractions, location,
+                        level)  # fmt: skip
+    else:
+        opts = (("--sample", sample), ("--percentiles", percentiles), ("--friction", friction),
+                ("--protocol", protocol))  # fmt: skip
+        given = [o for o, v in opts if v is not None]
+        if given:
+            raise ValueError(
+                f"{', '.join(given)}: {model} is a per-plane model: it takes --fractions (and --location); "
+                "a grain-size sample, friction and protocol are inputs of a sample-level model"
+            )
+        if fractions is None:
+            raise ValueError(f"--fractions: {model} is a per-plane model: give the fractions of its classes")
+        _predict_plane(m, fractions, location, level)
+
+
+def _predict_sample(m, model, sample, percentiles, layout, friction, protocol, fractions, location, level):
+    """``predict`` with a sample-level model: every sample of ``--sample FILE`` or the one of
+    ``--percentiles``, with its interval and its training-domain test."""
+    import warnings
+
+    from ..porosity import parse_percentiles, surrogate_rows
+    from ..surrogate import model_scope
+
+    wrong = [o for o, v in (("--fractions", fractions), ("--location", location)) if v is not None]
+    name = model.name if model is not None else "the shipped model"
+    if wrong:
+        raise ValueError(
+            f"{', '.join(wrong)}: {name} is a sample-level model: it takes a grain-size sample (--sample "
+            "FILE or --percentiles D10=..,D50=..,D90=..), not class fractions or a plane location"
+        )
+    if (sample is None) == (percentiles is None):
+        raise ValueError(
+            f"{name} is a sample-level model: give one of --sample FILE or --percentiles D10=..,D50=..,D90=.."
+        )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if sample is not None:
+            from ..samples import read_many
+
+            samples = read_many([sample], layout)
+        else:
+            from ..grainsize import GrainSizeSample
+
+            samples = [GrainSizeSample.from_percentiles(parse_percentiles(percentiles), name="percentiles")]
+    m, rows = surrogate_rows(samples, m, friction=friction, protocol=protocol, level=level)
+    for w in caught:
+        err_console.print(f"[yellow]note:[/yellow] {w.message}", soft_wrap=True, highlight=False)
+    scope = model_scope(m)
+    src = model if model is not None else f"{m.source} (shipped)"
+    console.print(f"model: {src}, sample-level", highlight=False, soft_wrap=True)
+    thr = m.domain.threshold if m.domain is not None else None
+    for s, r in zip(samples, rows, strict=True):
+        inp = r["inputs"]
+        given = ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}" for k, v in inp.items())
+        console.print(f"sample {s.name}: D50 = {s.percentile(50):.4g} mm; inputs: {given}", highlight=False,
+                      soft_wrap=True)  # fmt: skip
+        if r["lower"] is not None:
+            iv = f"  ({100 * r['level']:.0f}% {scope} interval {r['lower']:.4f} – {r['upper']:.4f})"
+        else:
+            iv = "  (the model carries no interval)"
+        console.print(f"porosity {r['porosity']:.4f}{iv}", highlight=False)
+        where = "inside" if r["domain"] == "inside" else "OUTSIDE"
+        at = ""
+        if r["domain_distance"] is not None and thr is not None:
+            at = f" (distance {r['domain_distance']:.3g} to the nearest training GSD, threshold {thr:.3g})"
+        console.print(f"training domain: {where}{at}", highlight=False)
+        for f in r["flags"]:
+            err_console.print(f"[yellow]warning:[/yellow] {f}", soft_wrap=True, highlight=False)
+
+
+def _predict_plane(m, fractions, location, level):
+    """``predict`` with a per-plane model: one composition in the model's classes (+ location)."""
     import warnings
 
     from ..porosity import _model_class_edges
-    from ..surrogate import default_location, load_model, model_scope
+    from ..surrogate import default_location, model_scope
 
-    m = load_model(model)
     edges = _model_class_edges(m, required=False)  # None: the file records no classes (labels by name)
     names = list(m.fraction_features)
     if edges is not None:
