@@ -1,8 +1,10 @@
 """Bed-layer input for morphodynamic models, with the porosity of each layer from gravelbed.
 
 From a layered bed (top layer first; per layer a thickness and the mass fractions of the same grain
-classes) and a porosity method (an empirical predictor or packing model of :mod:`gravelbed.predictors`,
-or a surrogate model file of :mod:`gravelbed.surrogate`), write what each model reads:
+classes) and a porosity method (by default ``surrogate``: the shipped sample-level surrogate of
+:mod:`gravelbed.surrogate`, fed each layer's grain size distribution; or an empirical predictor or packing
+model of :mod:`gravelbed.predictors`, or a surrogate model file of either kind), write what each model
+reads:
 
 * ``gaia``    TELEMAC-GAIA steering-file lines (+ a ``USER_BED_INIT`` body when the layers differ in
   composition), checked against openTELEMAC v8p4 ``sources/gaia/gaia.dico`` and ``lecdon_gaia.f``,
@@ -20,7 +22,11 @@ or a surrogate model file of :mod:`gravelbed.surrogate`), write what each model 
   ``docs/model-inputs.md``).
 
 The empirical porosity methods are those of :data:`gravelbed.predictors.PREDICTOR_INPUTS`, fed the
-statistics each declares (``sample_statistics``); the packing models take the class fractions.
+statistics each declares (``sample_statistics``); the packing models take the class fractions. A
+sample-level surrogate (``surrogate``, or a model file with ``kind: "sample"``) reads each layer's
+scale-free descriptors with the packing factors ``friction`` and ``protocol``; every generated file says in
+its header, per layer, the interval and whether the layer lies inside the model's training domain (with the
+distance to the nearest training GSD), and a layer outside it is flagged.
 
 What could be verified and what could not is listed per keyword in ``docs/model-inputs.md``; every
 generated file repeats it in its header. Models that hold one composition for the whole bed (SCHISM,
@@ -67,6 +73,8 @@ from gravelbed.grainsize import FRACTION_SUM_TOL, GrainSizeSample
 __all__ = [
     "MODELS",
     "PREDICTOR_METHODS",
+    "SURROGATE_METHOD",
+    "DEFAULT_POROSITY_METHOD",
     "BedLayer",
     "LayeredBed",
     "LayerPorosity",
@@ -341,34 +349,108 @@ PREDICTOR_METHODS["cpm"] = (
 )
 
 
+#: the ``porosity_from`` name of the shipped sample-level surrogate (gravelbed.surrogate.load_shipped_model)
+SURROGATE_METHOD = "surrogate"
+#: the default porosity method of ``gravelbed model-input``: the shipped surrogate, as ``gravelbed porosity``
+#: and ``predict`` use by default
+DEFAULT_POROSITY_METHOD = SURROGATE_METHOD
+
+
 @dataclass(frozen=True)
 class LayerPorosity:
     """Porosity of every layer (same order as the bed), how it was obtained, and per layer a flag ("" or
     why the value is an extrapolation: outside the predictor's validity range or the surrogate's
-    training range)."""
+    training range or domain). A sample-level surrogate also gives per layer its interval
+    (``intervals``: (lower, upper) at ``level``) and its training-domain test (``domain``: a sentence,
+    written into the file headers); empty for the other methods."""
 
     values: tuple[float, ...]
     method: str
     detail: str
     flags: tuple[str, ...]
+    intervals: tuple[tuple[float, float] | None, ...] = ()
+    level: float | None = None
+    domain: tuple[str, ...] = ()
 
 
-def layer_porosity(bed: LayeredBed, method: str, location: float | None = None) -> LayerPorosity:
-    """Porosity per layer from ``method``: a key of :data:`PREDICTOR_METHODS` or the path of a surrogate
-    model JSON (``gravelbed train``). For a surrogate the layer fractions are re-binned onto the model's
-    classes (``input_schema.class_edges_mm``, open-ended end classes) by log-linear interpolation of the
-    cumulative curve, mass fractions taken as the area fractions the model was trained on (Delesse);
-    ``location`` (m): the paper's plane coordinate, for a model that takes it; default the middle of the
-    model's training range (an interior plane), as ``gravelbed porosity``, ``predict`` and the export use."""
+def _sample_model_porosity(
+    bed: LayeredBed, model, label: str, source: str, friction: float | None, protocol: str | None
+) -> LayerPorosity:
+    """Porosity per layer by a sample-level model: each layer's grain size distribution → its scale-free
+    descriptors (+ friction, protocol), the interval at the model's level and the training-domain test
+    (gravelbed.porosity.surrogate_rows, the rows ``gravelbed porosity`` writes)."""
+    from gravelbed.porosity import surrogate_rows
+    from gravelbed.surrogate import check_factors
+
+    fr, pr = check_factors(friction, protocol)
+    _, rows = surrogate_rows([lay.sample for lay in bed.layers], model, friction=fr, protocol=pr)
+    thr = model.domain.threshold if model.domain is not None else None
+    flags, doms, ivs = [], [], []
+    for r in rows:
+        d = r["domain_distance"]
+        at = f" (distance {d:.3g} to the nearest training GSD, threshold {thr:.3g})" if d is not None else ""
+        inside = r["domain"] == "inside"
+        doms.append(("inside" if inside else "OUTSIDE") + f" the surrogate's training domain{at}")
+        flags.append("" if inside else "outside the surrogate's training domain")
+        if "clipped" in r["flag_codes"] or "physical" in r["flag_codes"]:
+            extra = "clipped to (0, 1)" if "clipped" in r["flag_codes"] else "implausible porosity"
+            flags[-1] = "; ".join(f for f in (flags[-1], extra) if f)
+        ivs.append((r["lower"], r["upper"]) if r["lower"] is not None else None)
+    level = rows[0]["level"]
+    detail = (
+        f"{source}, kind sample: each layer's scale-free GSD descriptors (gravelbed.learn.features), "
+        f"friction = {fr:g}, protocol = {pr}"
+    )
+    return LayerPorosity(tuple(r["porosity"] for r in rows), label, detail, tuple(flags), tuple(ivs), level,
+                         tuple(doms))  # fmt: skip
+
+
+def layer_porosity(
+    bed: LayeredBed,
+    method: str = DEFAULT_POROSITY_METHOD,
+    location: float | None = None,
+    friction: float | None = None,
+    protocol: str | None = None,
+) -> LayerPorosity:
+    """Porosity per layer from ``method``: ``"surrogate"`` (default, :data:`SURROGATE_METHOD`: the
+    shipped sample-level model), a key of :data:`PREDICTOR_METHODS` or the path of a surrogate model JSON
+    (``gravelbed train``, either kind).
+
+    A sample-level model reads each layer's grain size distribution (scale-free descriptors) with the
+    packing factors ``friction`` (default 0.35) and ``protocol`` (poured | vibrated); the result carries
+    per layer the interval and the training-domain test (flagged outside). For a per-plane model the layer
+    fractions are re-binned onto the model's classes (``input_schema.class_edges_mm``, open-ended end
+    classes) by log-linear interpolation of the cumulative curve, mass fractions taken as the area
+    fractions the model was trained on (Delesse); ``location`` (m): the paper's plane coordinate, for a
+    model that takes it; default the middle of the model's training range (an interior plane), as
+    ``gravelbed porosity``, ``predict`` and the export use."""
+    sample_only = [o for o, v in (("friction", friction), ("protocol", protocol)) if v is not None]
     if method in PREDICTOR_METHODS:
+        if sample_only or location is not None:
+            given = sample_only + (["location"] if location is not None else [])
+            raise ValueError(
+                f"{', '.join(given)}: input(s) of a surrogate, not of the method {method!r} (--porosity-from)"
+            )
         label, inputs, fun = PREDICTOR_METHODS[method]
         res = [fun(lay.sample) for lay in bed.layers]
         flags = tuple("" if ok else "outside the predictor's validity range" for _, ok in res)
         return LayerPorosity(tuple(n for n, _ in res), label, f"gravelbed.predictors, {inputs}", flags)
+    if method == SURROGATE_METHOD:
+        from gravelbed.surrogate import load_shipped_model, shipped_model_path
+
+        if location is not None:
+            raise ValueError(
+                "location: the shipped surrogate is a sample-level model and takes no plane location"
+            )
+        model = load_shipped_model()
+        name = shipped_model_path().name
+        return _sample_model_porosity(bed, model, f"surrogate {name} (shipped)",
+                                      f"gravelbed.surrogate.load_shipped_model() ({name})", friction,
+                                      protocol)  # fmt: skip
     p = Path(method)
     if p.suffix.lower() != ".json":
         raise ValueError(
-            f"porosity_from = {method!r}: must be one of {', '.join(PREDICTOR_METHODS)} "
+            f"porosity_from = {method!r}: must be {SURROGATE_METHOD}, one of {', '.join(PREDICTOR_METHODS)} "
             "or a surrogate model .json"
         )
     if not p.is_file():
@@ -376,6 +458,15 @@ def layer_porosity(bed: LayeredBed, method: str, location: float | None = None) 
     from gravelbed.surrogate import load_model
 
     model = load_model(p)
+    if model.kind == "sample":
+        if location is not None:
+            raise ValueError(f"location: {p} is a sample-level model and takes no plane location")
+        return _sample_model_porosity(bed, model, f"surrogate {p.name}",
+                                      f"gravelbed.surrogate.load_model({p})", friction, protocol)  # fmt: skip
+    if sample_only:
+        raise ValueError(
+            f"{', '.join(sample_only)}: input(s) of a sample-level model; {p} is a per-plane model"
+        )
     schema = model.doc["input_schema"]
     inner = schema.get("class_edges_mm")
     if not inner:
@@ -419,6 +510,13 @@ def _header_lines(bed: LayeredBed, por: LayerPorosity, model_text: str) -> list[
         f"  {lay.name}: {lay.thickness_m:.6g} m, n = {n:.4f}" + (f" ({flag})" if flag else "")
         for lay, n, flag in zip(bed.layers, por.values, por.flags, strict=True)
     ]
+    if por.domain:
+        lv = f"{100 * por.level:.0f}% " if por.level is not None else ""
+        out.append(f"surrogate per layer: {lv}interval; training domain (standardised distance)")
+        ivs_all = por.intervals or (None,) * len(por.domain)
+        for lay, iv, dom in zip(bed.layers, ivs_all, por.domain, strict=True):
+            ivs = f"{iv[0]:.4f}-{iv[1]:.4f}" if iv is not None else "no interval"
+            out.append(f"  {lay.name}: {ivs}; {dom}")
     return out
 
 
@@ -960,22 +1058,25 @@ def write_model_input(
     layers_path: str | os.PathLike,
     model: str,
     output: str | os.PathLike,
-    porosity_from: str = "komura",
+    porosity_from: str = DEFAULT_POROSITY_METHOD,
     *,
     location: float | None = None,
     density: float | None = None,
     active_layer_m: float | None = None,
+    friction: float | None = None,
+    protocol: str | None = None,
 ) -> tuple[LayeredBed, LayerPorosity, list[Path]]:
     """Read ``layers_path``, compute the porosity per layer and write the files of ``model``: ``output``
     and, where the model needs more files, those beside it (``<stem>_inicomp.ini`` and ``<stem>.sed``
-    for Delft3D, ``<stem>_user_bed_init.f`` for GAIA with layers of different composition). Returns the
-    bed, the porosities and the paths written."""
+    for Delft3D, ``<stem>_user_bed_init.f`` for GAIA with layers of different composition). The porosity
+    method ``porosity_from`` is :func:`layer_porosity`'s (default the shipped surrogate, with ``friction``
+    and ``protocol``). Returns the bed, the porosities and the paths written."""
     if model not in MODELS:
         raise ValueError(f"model = {model!r}: must be one of {', '.join(MODELS)}")
     if active_layer_m is not None and model != "gaia":
         raise ValueError(f"--active-layer-m is a GAIA keyword (ACTIVE LAYER THICKNESS), not one of {model}")
     bed = read_layers(layers_path, density)
-    por = layer_porosity(bed, porosity_from, location)
+    por = layer_porosity(bed, porosity_from, location, friction, protocol)
     out = Path(output)
     files = model_input_files(bed, por, model, out.name, active_layer_m)
     written = []

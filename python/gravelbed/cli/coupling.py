@@ -8,9 +8,12 @@ import typer
 from rich.table import Table
 
 from ._app import app, guard, out_console
+from .porosity import FRICTION_HELP, PROTOCOL_HELP
 
-#: the names ``--porosity-from`` takes: gravelbed.model_inputs.PREDICTOR_METHODS (not imported here: numpy;
-#: tests/test_layering.py keeps the two equal)
+#: the names ``--porosity-from`` takes: gravelbed.model_inputs.SURROGATE_METHOD (the default, the shipped
+#: sample-level surrogate) and PREDICTOR_METHODS (not imported here: numpy; tests/test_layering.py keeps the
+#: copies equal)
+SURROGATE_METHOD = "surrogate"
 PREDICTOR_METHODS = ("komura", "carling-reader", "wu-wang", "wooster", "wooster-phi", "frings", "lpm", "cpm")
 
 
@@ -20,12 +23,17 @@ def model_input_cmd(
     model: str = typer.Option(..., "--model", "-m", help="gaia | delft3d | schism | mustang | hecras"),  # noqa: B008
     output: Path = typer.Option(..., "-o", "--output", help="file to write"),  # noqa: B008
     porosity_from: str = typer.Option(  # noqa: B008
-        "komura",
+        SURROGATE_METHOD,
         "--porosity-from",
-        help=f"{' | '.join(PREDICTOR_METHODS)} | MODEL.json (a gravelbed surrogate)",
+        help=f"{SURROGATE_METHOD} (the shipped sample-level surrogate, default) | "
+        f"{' | '.join(PREDICTOR_METHODS)} | MODEL.json (a gravelbed surrogate, either kind)",
     ),
+    friction: float | None = typer.Option(None, "--friction", help=FRICTION_HELP),  # noqa: B008
+    protocol: str | None = typer.Option(None, "--protocol", help=PROTOCOL_HELP),  # noqa: B008
     location: float | None = typer.Option(  # noqa: B008
-        None, "--location", help="surrogate input 'location' (m); default: mid training range"
+        None,
+        "--location",
+        help="input 'location' (m) of a per-plane surrogate (MODEL.json); default: mid training range",
     ),
     density: float | None = typer.Option(None, "--density", help="grain density, kg/m³ (default 2650)"),  # noqa: B008
     active_layer_m: float | None = typer.Option(  # noqa: B008
@@ -47,15 +55,25 @@ def model_input_cmd(
             location=location,
             density=density,
             active_layer_m=active_layer_m,
+            friction=friction,
+            protocol=protocol,
         )
         t = Table(title=f"{model}: porosity per layer ({por.method})")
-        for c in ("layer", "thickness (m)", "D50 (mm)", "porosity", "note"):
-            t.add_column(c, justify="left" if c in ("layer", "note") else "right")
-        for lay, n, flag in zip(bed.layers, por.values, por.flags, strict=True):
-            t.add_row(
-                lay.name, f"{lay.thickness_m:.4g}", f"{lay.sample.percentile(50):.4g}", f"{n:.4f}", flag
-            )
+        cols = ["layer", "thickness (m)", "D50 (mm)", "porosity"]
+        if por.intervals:
+            cols.append(f"{100 * por.level:.0f}% interval" if por.level is not None else "interval")
+        cols.append("note")
+        for c in cols:
+            t.add_column(c, justify="left" if c in ("layer", "note") else "right", overflow="fold")
+        ivs = por.intervals or [None] * len(bed.layers)
+        for lay, n, flag, iv in zip(bed.layers, por.values, por.flags, ivs, strict=True):
+            row = [lay.name, f"{lay.thickness_m:.4g}", f"{lay.sample.percentile(50):.4g}", f"{n:.4f}"]
+            if por.intervals:
+                row.append(f"{iv[0]:.3f}-{iv[1]:.3f}" if iv is not None else "")
+            t.add_row(*row, flag)
         out_console.print(t)
+        for lay, dom in zip(bed.layers, por.domain, strict=False):
+            out_console.print(f"{lay.name}: {dom}", highlight=False)
         for p in written:
             out_console.print(f"wrote {p}", highlight=False)
 
