@@ -41,6 +41,11 @@ def _narrow():
     return GrainSizeSample.from_percentiles(NARROW, name="narrow")
 
 
+def _pct() -> str:
+    """The shipped interval's level as ``predict`` prints it ("90%")."""
+    return f"{100 * load_shipped_model().interval['level']:.0f}%"
+
+
 def _surrogate_row(samples, **options) -> dict:
     (res,) = sample_results(samples, **options)
     (row,) = [p for p in res["predictions"] if p["kind"] == "surrogate"]
@@ -187,10 +192,8 @@ def test_predict_with_a_sample_file_gives_the_porosity_commands_values(tmp_path)
     assert r.exit_code == 0, r.output
     for row in sur.itertuples():
         assert f"sample {row.sample}:" in r.stdout
-        assert (
-            f"porosity {row.porosity:.4f}  (90% {HELD_OUT_GSDS} interval {row.lower:.4f} – {row.upper:.4f})"
-            in (r.stdout)
-        )
+        iv = f"({_pct()} {HELD_OUT_GSDS} interval {row.lower:.4f} – {row.upper:.4f})"
+        assert f"porosity {row.porosity:.4f}  {iv}" in r.stdout
     assert r.stdout.count("training domain: ") == 3
 
 
@@ -198,7 +201,7 @@ def test_predict_with_percentiles_matches_the_python_api():
     r = runner.invoke(app, ["predict", "--percentiles", "D16=4,D50=6,D84=9", "--protocol", "vibrated"])
     assert r.exit_code == 0, r.output
     p, lo, hi = gravelbed.predict_porosity(None, _narrow(), interval=True, protocol="vibrated")
-    assert f"porosity {p[0]:.4f}  (90% {HELD_OUT_GSDS} interval {lo[0]:.4f} – {hi[0]:.4f})" in r.stdout
+    assert f"porosity {p[0]:.4f}  ({_pct()} {HELD_OUT_GSDS} interval {lo[0]:.4f} – {hi[0]:.4f})" in r.stdout
 
 
 def test_predict_porosity_fills_the_factors_of_a_feature_mapping():
