@@ -30,6 +30,7 @@ __all__ = [
     "DEFAULT_PROTOCOL",
     "FACTORS",
     "FEATURE_SETS",
+    "FRICTION_RANGE",
     "PROTOCOLS",
     "PSI_FRACTION_FEATURES",
     "feature_row",
@@ -39,6 +40,9 @@ __all__ = [
 
 #: grain–grain friction of the paper's Table 1 (Bui et al.), the default when a user gives none
 DEFAULT_FRICTION = 0.35
+#: grain friction (Coulomb coefficient, –) a sample-level model accepts as input; outside the model's
+#: training range the prediction is flagged by its applicability domain, not refused
+FRICTION_RANGE = (0.0, 10.0)
 #: packing protocols of the campaign; "vibrated" is poured then shaken (docs/campaign.md)
 PROTOCOLS = ("poured", "vibrated")
 DEFAULT_PROTOCOL = "poured"
@@ -82,8 +86,9 @@ def feature_row(
 ) -> dict[str, float]:
     """Every model input (of all feature sets) from a descriptor mapping
     (:func:`~gravelbed.grains.descriptors.scale_free_descriptors` keys) and the two factors."""
-    if not (isinstance(friction, (int, float)) and math.isfinite(friction) and 0.0 <= friction <= 10.0):
-        raise ValueError(f"friction = {friction!r}: must be a finite number in [0, 10]")
+    lo, hi = FRICTION_RANGE
+    if not (isinstance(friction, (int, float)) and math.isfinite(friction) and lo <= friction <= hi):
+        raise ValueError(f"friction = {friction!r}: must be a finite number in [{lo:g}, {hi:g}]")
     out = {f"psi_{k}": math.log2(float(descriptors[f"{k}_rel"])) for k in ("d10", "d16", "d84", "d90")}
     for k in ("fw_sorting_phi", "fw_skewness", "fines_lt_d50_10"):
         out[k] = float(descriptors[k])
