@@ -65,10 +65,15 @@ def test_percentile_table_fits_a_log_normal_through_the_given_d50():
     # σ by least squares through ln D50 with z16 = −z84: σ = (ln D84 − ln D16) / (2 z84)
     s_ln = (math.log(38.0) - math.log(4.2)) / (2 * ndtri(0.84))
     assert c.moments()["geometric"]["sigma_g"] == pytest.approx(math.exp(s_ln), rel=2e-3)
-    # the misfit named in the note: D84 fitted = 14·e^(σ z84) = √(14² · 38/4.2)
+    # the misfit named in the note: D84 fitted = 14·e^(σ z84) = √(14² · 38/4.2), D16 = √(14² · 4.2/38); the
+    # two misfits are equal in log terms (z16 = −z84), so rounding decides which one is named: either is right
     d84 = 14.0 * math.sqrt(38.0 / 4.2)
-    assert any(f"{d84:.4g} mm for the given 38 mm" in n for n in c.notes)
-    assert f"({100 * (d84 / 38 - 1):+.2f} %)" in str(rec[0].message)
+    d16 = 14.0 * math.sqrt(4.2 / 38.0)
+    named84 = any(f"{d84:.4g} mm for the given 38 mm" in n for n in c.notes)
+    named16 = any(f"{d16:.4g} mm for the given 4.2 mm" in n for n in c.notes)
+    assert named84 or named16, c.notes
+    rel = d84 / 38 - 1 if named84 else d16 / 4.2 - 1
+    assert f"({100 * rel:+.2f} %)" in str(rec[0].message)
 
 
 def test_percentiles_without_d50_are_fitted_by_least_squares():
