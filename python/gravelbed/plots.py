@@ -313,6 +313,52 @@ def plot_parity(y_true, y_pred, ax=None, label: str | None = None, title: str | 
     return fig
 
 
+def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None = None):
+    """Three panels of a campaign and the sample-level surrogate's held-out predictions: porosity against
+    σg of the log-normal beds (by protocol), against the fines fraction of the bimodal mixtures (coloured
+    by size ratio d/D), and predicted (GSD held out) against DEM porosity with the interval, by family."""
+    fig, axs = plt.subplots(1, 3, figsize=(13.5, 4.4))
+    ok = table
+    ln = ok[ok["family"] == "lognormal"]
+    for prot, mk in (("poured", "o"), ("vibrated", "s")):
+        s = ln[ln["protocol"] == prot]
+        axs[0].plot(s["sigma_g"], s["porosity"], mk, ms=4, alpha=0.7, label=prot)
+    axs[0].set_xlabel("σg of the packed grains (–)")
+    axs[0].set_ylabel("bulk interior porosity (–)")
+    axs[0].set_title("log-normal beds")
+    axs[0].grid(alpha=0.3)
+    axs[0].legend()
+    bi = ok[ok["family"] == "bimodal"]
+    if len(bi):
+        sc = axs[1].scatter(bi["param_fines_fraction"], bi["porosity"], c=bi["param_size_ratio"], s=16,
+                            cmap="viridis")  # fmt: skip
+        fig.colorbar(sc, ax=axs[1], label="size ratio d/D (–)", pad=0.02)
+    axs[1].set_xlabel("fines mass fraction of the design (–)")
+    axs[1].set_ylabel("bulk interior porosity (–)")
+    axs[1].set_title("bimodal gravel–sand mixtures")
+    axs[1].grid(alpha=0.3)
+    rows = np.asarray(held_out["rows"])
+    y = ok["porosity"].to_numpy(dtype=float)[rows]
+    p = np.asarray(held_out["pred"], float)
+    lo, hi = np.asarray(held_out["lower"], float), np.asarray(held_out["upper"], float)
+    fam = ok["family"].astype(str).to_numpy()[rows]
+    for i, f in enumerate(sorted(set(fam))):
+        m = fam == f
+        axs[2].errorbar(y[m], p[m], yerr=[p[m] - lo[m], hi[m] - p[m]], fmt="o", ms=3, lw=0.5, alpha=0.6,
+                        color=_COLORS[i % len(_COLORS)], label=f)  # fmt: skip
+    a, b = float(min(y.min(), p.min())), float(max(y.max(), p.max()))
+    axs[2].plot([a, b], [a, b], "k-", lw=0.8)
+    axs[2].set_xlabel("DEM porosity (–)")
+    axs[2].set_ylabel("surrogate, GSD held out (–)")
+    axs[2].set_title("held-out predictions with their interval")
+    axs[2].grid(alpha=0.3)
+    axs[2].legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 # -------------------------------------------------------------------------------- CLI
 
 

@@ -175,7 +175,12 @@ def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ense
         seed=seed,
         progress=lambda m: err_console.print(m),
     )
+    from ..fileio import atomic_write_text
+    from ..learn.campaign_training import model_card_markdown
+
     PortableModel(rep["doc"], source=str(output)).save(output)
+    card = output.with_suffix(".card.md")
+    atomic_write_text(card, model_card_markdown(rep["doc"]))
     c = rep["campaign"]
     console.print(f"campaign: {c['packings']} packings of {c['gsds']} GSDs {c['by_family']}", highlight=False)
     if "selection" in rep:
@@ -185,11 +190,13 @@ def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ense
         _print_skill(rep["skill"])
     ch = rep["doc"]["model_card"]["chosen"]
     console.print(
-        f"wrote {output}: {ch} (K = {ensemble}, trained in {est.fit_time_s_:.1f} s)", highlight=False
+        f"wrote {output} and its model card {card.name}: {ch} (K = {ensemble}, "
+        f"trained in {est.fit_time_s_:.1f} s)",
+        highlight=False,
     )
 
 
-def _evaluate_by(m, model: Path, by: str, campaign: str | None) -> None:
+def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | None = None) -> None:
     from ..learn.campaign_data import SHIPPED_DESIGN, shipped_path
     from ..learn.skill import skill_tables
     from ..workflows.campaign.design import load_design
@@ -209,6 +216,15 @@ def _evaluate_by(m, model: Path, by: str, campaign: str | None) -> None:
         f"{model.name}: its training settings {params}, refitted on each training side", highlight=False
     )
     _print_skill(sk)
+    if figure is not None:
+        from ..plots import plot_campaign_skill, save_figure
+
+        scheme = "gsd" if by == "gsd" else "family"
+        fig = plot_campaign_skill(
+            data.table, sk["predictions"][scheme], title=f"{model.name}: held out by {by}"
+        )
+        for p in save_figure(fig, figure):
+            console.print(f"wrote {p}", highlight=False)
 
 
 @app.command("evaluate")
@@ -230,6 +246,9 @@ def evaluate_cmd(
         dir_okay=False,
         help="--by: campaign table (default: the shipped one)",
     ),
+    figure: Path | None = typer.Option(  # noqa: B008
+        None, "--figure", dir_okay=False, help="--by: a figure of the campaign and the held-out predictions"
+    ),
 ):
     """Score a saved model on a dataset (R, RMSE, MAE as eqs. 24–26, interval coverage), or with --by its
     skill on campaign packings it never saw (refitted on each training side with the model's settings)."""
@@ -241,7 +260,7 @@ def evaluate_cmd(
     if by is not None:
         if by not in ("gsd", "family"):
             raise ValueError(f"--by {by!r}: must be gsd or family")
-        _evaluate_by(m, model, by, None if campaign is None else str(campaign))
+        _evaluate_by(m, model, by, None if campaign is None else str(campaign), figure)
         return
     if dataset is None:
         raise ValueError("give a DATASET to score the model on, or --by gsd|family")

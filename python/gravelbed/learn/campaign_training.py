@@ -21,8 +21,16 @@ import numpy as np
 from .campaign_data import SHIPPED_DESIGN, CampaignData, load_campaign, shipped_path
 from .sample_model import SamplePorosityRegressor
 
-__all__ = ["SHIPPED_MODEL", "shipped_model_path", "train_from_campaign"]
+__all__ = [
+    "DEFAULT_PARAMS",
+    "SHIPPED_MODEL",
+    "model_card_markdown",
+    "shipped_model_path",
+    "train_from_campaign",
+]
 
+#: the candidate grouped CV chose on design-v1 (docs/surrogate.md), used by ``select=False``
+DEFAULT_PARAMS = {"feature_set": "fractions", "hidden": 8, "alpha": 0.1}
 #: file name of the shipped sample-level model in the package data (``gravelbed/data/models/``)
 SHIPPED_MODEL = "porosity-sample-v2.json"
 
@@ -73,10 +81,10 @@ def train_from_campaign(
 ) -> tuple[SamplePorosityRegressor, dict[str, Any]]:
     """Fit the sample-level surrogate on a campaign table (default: the shipped one).
 
-    ``select``: choose the candidate by grouped CV (else ``params``, default the paper's 8-unit network on
-    the ``percentiles`` inputs). ``skill``: measure held-out skill for the card (needs the design file,
-    default the shipped design, for the formulas fed each packing's GSD). Returns the fitted estimator and
-    a report with ``selection``, ``skill`` tables and ``doc`` (the model document to save)."""
+    ``select``: choose the candidate by grouped CV (else ``params``, default :data:`DEFAULT_PARAMS`).
+    ``skill``: measure held-out skill for the card (needs the design file, default the shipped design, for
+    the formulas fed each packing's GSD). Returns the fitted estimator and a report with ``selection``,
+    ``skill`` tables and ``doc`` (the model document to save)."""
     from ..workflows.campaign.design import load_design
     from .selection import select_model
     from .skill import skill_tables
@@ -87,9 +95,12 @@ def train_from_campaign(
         chosen, table = select_model(data, n_splits=n_splits, seed=seed, progress=progress)
         report["selection"] = table
     else:
-        chosen = dict(params or {"feature_set": "percentiles", "hidden": 8, "alpha": 1e-3})
+        chosen = dict(params or DEFAULT_PARAMS)
     full = {**chosen, "n_ensemble": n_ensemble, "level": level, "cv": n_splits, "random_state": seed}
     metrics: dict[str, Any] = {"label": "held out by grain size distribution (never seen in training)"}
+    if "selection" in report:
+        cols = ["candidate", "portable", "rmse", "rmse_over_best_portable"]
+        metrics["selection"] = _records(report["selection"][cols])
     if skill:
         dpath = Path(design) if design is not None else shipped_path(SHIPPED_DESIGN)
         loaded = load_design(dpath)
@@ -122,3 +133,71 @@ def train_from_campaign(
     doc["dataset"] = {"file": Path(data.source).name, "sha256": data.sha256, "kind": "campaign"}
     report["doc"] = doc
     return est, report
+
+
+def _md_table(rows: list[dict[str, Any]], cols: list[str]) -> list[str]:
+    cols = [c for c in cols if any(c in r for r in rows)]
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        cells = []
+        for c in cols:
+            v = r.get(c)
+            if v is None or (isinstance(v, float) and not math.isfinite(v)):
+                cells.append("—")
+            elif isinstance(v, float):
+                cells.append(f"{v:.4f}")
+            else:
+                cells.append(str(v))
+        out.append("| " + " | ".join(cells) + " |")
+    return out
+
+
+def model_card_markdown(doc: dict[str, Any]) -> str:
+    """The model card of a sample-level model document as Markdown: what it is for, its training domain,
+    the campaign it was trained on (hash), the model chosen and its held-out skill tables."""
+    card = doc.get("model_card") or {}
+    met = doc.get("metrics") or {}
+    dom = card.get("training_domain") or {}
+    iv = doc.get("interval") or {}
+    lines = [f"# Model card: {card.get('name', 'sample-level surrogate')}", ""]
+    lines += [
+        f"- **Intended use**: {card.get('intended_use', '—')}",
+        f"- **Not for**: {card.get('not_for', '—')}",
+    ]
+    camp = card.get("campaign") or {}
+    lines += [
+        f"- **Campaign**: `{camp.get('file')}` sha256 `{camp.get('sha256')}` (design sha256 "
+        f"`{camp.get('design_sha256')}`): {dom.get('packings')} packings of {dom.get('gsds')} GSDs, "
+        f"by family {dom.get('by_family')}, protocols {dom.get('protocols')}",
+        f"- **Model**: {card.get('chosen')}, K = {len(doc.get('members', []))} members; interval "
+        f"{iv.get('method', '—')} at level {iv.get('level')}",
+        f"- **Version**: gravelbed {doc.get('gravelbed_version')}, created {card.get('created')}",
+        "",
+        "## Training domain (model inputs)",
+        "",
+    ]
+    rng = dom.get("input_ranges") or {}
+    lines += _md_table(
+        [{"input": k, "min": v[0], "max": v[1]} for k, v in rng.items()], ["input", "min", "max"]
+    )
+    desc = dom.get("descriptor_ranges") or {}
+    if desc:
+        lines += ["", "Descriptors of the training GSDs:", ""]
+        lines += _md_table([{"descriptor": k, "min": v[0], "max": v[1]} for k, v in desc.items()],
+                           ["descriptor", "min", "max"])  # fmt: skip
+    if "selection" in met:
+        lines += ["", "## Model choice (grouped 5-fold CV RMSE of every candidate, K = 3)", ""]
+        lines += _md_table(met["selection"], ["candidate", "portable", "rmse", "rmse_over_best_portable"])
+    names = {"gsd": "Held out by grain size distribution (grouped 5-fold)",
+             "gsd_by_family": "Held out by GSD, per family", "family": "Leave one family out",
+             "extrapolation": "Extrapolation: fines-rich bimodal mixtures held out"}  # fmt: skip
+    cols = ["method", "n", "R", "RMSE", "MAE", "bias", "coverage", "width", "inside_domain"]
+    for k, title in names.items():
+        if k in met:
+            lines += ["", f"## {title}", ""]
+            lines += _md_table(met[k], ["family", *cols[1:]] if k == "gsd_by_family" else cols)
+    nf = met.get("noise_floor")
+    if nf:
+        lines += ["", f"Seed-to-seed noise floor (pooled sd of replicate seeds of one GSD): "
+                  f"{nf['sigma_seed']:.4f} over {nf['gsds_with_replicates']} GSDs."]  # fmt: skip
+    return "\n".join(lines) + "\n"

@@ -160,7 +160,9 @@ def formula_table(data: CampaignData, design: Any) -> Any:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             rec = sample_results([s])[0]
-        out.append({r["method"]: r["porosity"] for r in rec["predictions"]})
+        out.append(
+            {r["method"]: r["porosity"] for r in rec["predictions"] if r["kind"] in ("empirical", "packing")}
+        )
     return pd.DataFrame(out)
 
 
@@ -183,8 +185,10 @@ def skill_tables(
     same = design is not None and data.meta.get("design_sha256") == getattr(design, "sha256", None)
     formulas = formula_table(data, design) if same else None
     tables = {}
+    predictions = {}
     for scheme in schemes:
         cv = cross_validated(data, params, scheme, n_splits, seed, progress)
+        predictions[scheme] = cv
         rows_idx = cv["rows"]
         if len(rows_idx) == 0:
             continue
@@ -211,4 +215,4 @@ def skill_tables(
                 fam_rows.append({"family": fam, **scores(y[sel], cv["pred"][sel], cv["lower"][sel],
                                                          cv["upper"][sel])})  # fmt: skip
             tables["gsd_by_family"] = pd.DataFrame(fam_rows)
-    return {"tables": tables, "noise_floor": floor}
+    return {"tables": tables, "noise_floor": floor, "predictions": predictions}
