@@ -34,7 +34,27 @@ def test_evaluate_by_gsd_scores_held_out_gsds_below_the_training_mean(tmp_path):
     r = runner.invoke(app, ["evaluate", str(out), "--by", "gsd", "--campaign", str(tmp_path / "c.parquet")])
     assert r.exit_code == 0, r.output
     assert "held out by grain size distribution" in r.output and "noise floor" in r.output
-    assert "training mean" in r.output
+
+
+def test_held_out_skill_beats_the_training_mean_and_nears_the_noise(tmp_path):
+    from gravelbed.learn.campaign_data import load_campaign
+    from gravelbed.learn.skill import skill_tables
+
+    write_campaign(tmp_path / "c.parquet", n_lognormal=30, n_bimodal=20)
+    data = load_campaign(tmp_path / "c.parquet")
+    params = {
+        "feature_set": "percentiles",
+        "hidden": 8,
+        "alpha": 0.1,
+        "n_ensemble": 2,
+        "cv": 4,
+        "max_iter": 400,
+    }
+    t = skill_tables(data, params, schemes=("gsd",))["tables"]["gsd"].set_index("method")
+    sur = t.loc["surrogate (sample-level)", "RMSE"]
+    # the law spans ~0.05 in porosity; a model of it on held-out GSDs is far better than the mean
+    assert sur < 0.35 * t.loc["training mean", "RMSE"]
+    assert sur < 4 * t.loc["seed-to-seed noise floor", "RMSE"]
 
 
 def test_train_needs_exactly_one_source(tmp_path):
