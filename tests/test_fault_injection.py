@@ -126,7 +126,7 @@ def test_full_disk_during_a_run_keeps_the_last_checkpoint(tmp_path, reference, m
             def no_room(tmp):
                 raise OSError(28, "No space left on device")
 
-            from gravelbed.fileio import atomic_write
+            from gravelbed.io.atomic import atomic_write
 
             atomic_write(path, no_room)
         return real(path, *a, **k)

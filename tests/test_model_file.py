@@ -212,7 +212,7 @@ def test_write_c_is_all_or_nothing(tmp_path, monkeypatch):
             raise OSError(28, "No space left on device", str(dst))
         return real(src, dst)
 
-    monkeypatch.setattr("gravelbed.fileio.os.replace", flaky)
+    monkeypatch.setattr("gravelbed.io.atomic.os.replace", flaky)
     with pytest.raises(OSError):
         codegen.write_c(m2, out)
     monkeypatch.undo()

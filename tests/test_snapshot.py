@@ -6,11 +6,11 @@ import h5py
 import numpy as np
 import pytest
 
+from gravelbed.io.atomic import atomic_path
 from gravelbed.snapshot import (
     Container,
     Snapshot,
     SnapshotError,
-    atomic_write,
     bed_top,
     equivalent_bed_height,
     interior_porosity,
@@ -71,7 +71,7 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path):
     make().save(p)
     before = p.read_bytes()
     with pytest.raises(RuntimeError):
-        with atomic_write(p) as tmp:
+        with atomic_path(p) as tmp:
             tmp.write_bytes(b"partial")
             raise RuntimeError("crash")
     assert p.read_bytes() == before

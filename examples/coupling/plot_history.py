@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from gravelbed.fileio import atomic_write  # noqa: E402
+from gravelbed.io.atomic import atomic_write  # noqa: E402
 
 DAY = 86400.0
 

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from . import surrogate as _surrogate  # default_location: looked up at call time, its one home
-from .fileio import atomic_write_many, atomic_write_text
+from .io.atomic import atomic_write_many, atomic_write_text
 from .learn.schema import IDENTIFIER
 from .surrogate import _PORE_EPS, IN_PACKING, PortableModel, fold_network, load_model, model_scope
 

@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 
 from gravelbed import sections
-from gravelbed.fileio import atomic_write_text
+from gravelbed.io.atomic import atomic_write_text
 
 __all__ = [
     "C1_EDGES_MM",

@@ -148,7 +148,7 @@ def draw(snap, path: Path, porosity: float | None = None) -> None:
     ax2.set_xlabel("planar porosity")
     ax2.set_ylabel("z (mm)")
     ax2.set_title("porosity of horizontal planes")
-    from .fileio import atomic_write
+    from .io.atomic import atomic_write
 
     try:
         atomic_write(
@@ -178,9 +178,9 @@ def run_demo(
     import time
 
     from .engines import native
+    from .io.atomic import atomic_write_text
     from .progress import NullProgress
     from .scenario import Scenario
-    from .snapshot import atomic_write
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -189,8 +189,7 @@ def run_demo(
     scn = Scenario.from_toml_string(text, source="demo")
     if threads is not None:
         scn = scn.model_copy(update={"simulation": scn.simulation.model_copy(update={"threads": threads})})
-    with atomic_write(out / "scenario.toml") as tmp:
-        tmp.write_text(text)
+    atomic_write_text(out / "scenario.toml", text)
     log(
         f"gravelbed demo: pouring {scn.stages[0].count} log-normal gravel grains into water "
         f"(dt = {scn.time_step():.3g} s) …"

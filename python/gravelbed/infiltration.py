@@ -357,7 +357,7 @@ def profile_figure(results: dict[str, InfiltrationProfile], path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .fileio import atomic_write
+    from .io.atomic import atomic_write
 
     fig, ax = plt.subplots(1, 2, figsize=(7.2, 4.4), sharey=True)
     for label, res in results.items():

@@ -67,8 +67,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from gravelbed import __version__
 from gravelbed import predictors as P
-from gravelbed.fileio import atomic_write_text
 from gravelbed.grainsize import FRACTION_SUM_TOL, GrainSizeSample
+from gravelbed.io.atomic import atomic_write_text
 
 __all__ = [
     "MODELS",

@@ -54,7 +54,7 @@ def save_figure(fig, path, pdf: bool = False, dpi: int = 150) -> list[Path]:
     out = [path]
     if pdf and path.suffix.lower() != ".pdf":
         out.append(path.with_suffix(".pdf"))
-    from .fileio import atomic_write
+    from .io.atomic import atomic_write
 
     try:
         for p in out:  # atomically, so a full disk leaves no half-written figure

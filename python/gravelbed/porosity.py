@@ -52,8 +52,8 @@ from typing import Any
 import numpy as np
 
 from gravelbed import predictors as P
-from gravelbed.fileio import atomic_write, atomic_write_text
 from gravelbed.grainsize import GrainSizeSample
+from gravelbed.io.atomic import atomic_write, atomic_write_text
 
 __all__ = [
     "SHIPPED",

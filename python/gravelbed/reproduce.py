@@ -44,7 +44,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from . import __version__
-from .fileio import atomic_write, atomic_write_text
+from .io.atomic import atomic_write, atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from .progress import Progress

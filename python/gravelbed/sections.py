@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .fileio import atomic_write
+from .io.atomic import atomic_write
 
 if TYPE_CHECKING:  # pragma: no cover
     from gravelbed.snapshot import Snapshot

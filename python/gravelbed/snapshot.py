@@ -22,11 +22,12 @@ import io
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .io.atomic import atomic_path
 
 __all__ = [
     "Container",
@@ -35,7 +36,6 @@ __all__ = [
     "read_lammps_dump",
     "write_lammps_dump",
     "write_vtk",
-    "atomic_write",
     "bed_top",
     "interior_porosity",
     "equivalent_bed_height",
@@ -51,51 +51,23 @@ class SnapshotError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------------------
-# atomic writes
+# atomic writes: one home, gravelbed.io.atomic
 
 
-def _umask() -> int:
-    m = os.umask(0o022)
-    os.umask(m)
-    return m
+def __getattr__(name: str):
+    """``gravelbed.snapshot.atomic_write`` (a context manager) is deprecated for one release: it is
+    :class:`gravelbed.io.atomic.atomic_path`."""
+    if name == "atomic_write":
+        import warnings
 
-
-class atomic_write:  # noqa: N801 - used like open()
-    """Context manager yielding a temporary path in the target's folder; on success it replaces the target.
-
-    >>> with atomic_write("out.h5") as tmp:
-    ...     write_something(tmp)
-    """
-
-    def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
-
-    def __enter__(self) -> Path:
-        d = self.path.parent if str(self.path.parent) else Path(".")
-        d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=d)
-        os.close(fd)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
-        self.tmp = Path(tmp)
-        return self.tmp
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            try:
-                os.replace(self.tmp, self.path)
-                return False
-            except OSError as e:
-                exc = e
-        try:
-            self.tmp.unlink()
-        except FileNotFoundError:
-            pass
-        from .fileio import write_error
-
-        clean = write_error(exc, self.path)
-        if clean is not None:
-            raise clean from None
-        return False
+        warnings.warn(
+            "gravelbed.snapshot.atomic_write is deprecated and will be removed: "
+            "use gravelbed.io.atomic.atomic_path",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return atomic_path
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -359,7 +331,7 @@ class Snapshot:
         buf = io.BytesIO()
         with h5py.File(buf, "w") as f:
             self._write_h5(f)
-        with atomic_write(path) as tmp:
+        with atomic_path(path) as tmp:
             with open(tmp, "wb") as fh:
                 fh.write(buf.getbuffer())
                 fh.flush()
@@ -502,7 +474,7 @@ def write_lammps_dump(snap: Snapshot, path: str | os.PathLike, timestep: int | N
         timestep = int(snap.provenance.get("step", 0) or 0)
     lo, hi = snap.container.bounds()
     n = len(snap)
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="ascii") as f:
             f.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{n}\n")
             flags = " ".join("pp" if p else "ff" for p in snap.container.periodic_axes())
@@ -684,7 +656,7 @@ def write_vtk(snap: Snapshot, path: str | os.PathLike) -> None:
     """Legacy VTK (ASCII) POLYDATA: points = grain centres, vertices, point data radius/id/type/velocity."""
     snap.check(path)
     n = len(snap)
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         with open(tmp, "w", encoding="ascii") as f:
             f.write("# vtk DataFile Version 3.0\n")
             f.write(f"gravelbed snapshot t={snap.time:.9g} s n={n}\n")

@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from .fileio import atomic_write_text
+from .io.atomic import atomic_write_text
 from .learn.features import FRICTION_RANGE
 from .learn.schema import ModelFileError, validate_model_doc
 

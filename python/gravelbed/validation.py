@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .fileio import atomic_write, atomic_write_text
+from .io.atomic import atomic_write, atomic_write_text
 from .metrics import scores
 
 __all__ = [

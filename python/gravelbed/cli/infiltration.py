@@ -77,8 +77,8 @@ def profile_cmd(
     def go():
         import pandas as pd
 
-        from ..fileio import atomic_write_text
         from ..infiltration import InfiltrationProfile, analyse_snapshot, profile_figure
+        from ..io.atomic import atomic_write_text
         from ..snapshot import Snapshot
 
         results: dict[str, InfiltrationProfile] = {}

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import atomic_write_text
+from ..io.atomic import atomic_write_text
 from ..scenario import BoxContainer, RunStage, SettleStage, VibrateStage
 from .peers.backend import run_backend
 from .peers.box import boundary_line, domain_bounds, wrap_periodic

@@ -29,7 +29,6 @@ history and random state included) and the driver state; it is written atomicall
 from __future__ import annotations
 
 import datetime as _dt
-import glob
 import hashlib
 import json
 import math
@@ -42,6 +41,7 @@ import numpy as np
 
 from .. import __version__
 from .. import gsd as _gsd
+from ..io.atomic import atomic_path, stale_temporaries
 from ..io.lock import output_lock
 from ..io.vtu import VtuSeries, VtuSeriesError
 from ..progress import NullProgress, stage_spans
@@ -56,7 +56,7 @@ from ..scenario import (
     region_engine_json,
 )
 from ..snapshot import FORMAT as SNAPSHOT_FORMAT
-from ..snapshot import Container, Snapshot, atomic_write
+from ..snapshot import Container, Snapshot
 
 __all__ = ["run", "NativeRunError", "grain_list", "read_checkpoint"]
 
@@ -177,7 +177,7 @@ def write_checkpoint(path: Path, state: DriverState, fingerprint: str, engine_by
         {"state": asdict(state), "fingerprint": fingerprint, "gravelbed_version": __version__}
     ).encode()
     body = struct.pack("<Q", len(header)) + header + engine_bytes
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(_MAGIC)
             f.write(hashlib.sha256(body).digest())
@@ -475,7 +475,7 @@ def run(
     with output_lock(out):
         # temporary files of a run killed while writing (SIGKILL, power loss): ours alone, as we hold the lock
         for name in (scn.output.checkpoint, scn.output.snapshot):
-            for tmp in out.glob(f".{glob.escape(name)}.*.tmp"):
+            for tmp in stale_temporaries(out, name):
                 tmp.unlink(missing_ok=True)
         if resume and ckpt_path.exists():
             state, fp_old, blob = read_checkpoint(ckpt_path)

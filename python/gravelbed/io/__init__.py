@@ -1,1 +1,2 @@
-"""Files in, files out; no physics (target layout: atomic writers, hashing, tables, dumps, locks)."""
+"""Files in, files out; no physics: ``atomic`` (the one atomic writer), ``hashing`` (file and JSON
+SHA-256), ``lock`` (output-folder locks), ``vtu`` (ParaView series); target layout adds tables and dumps."""

@@ -8,7 +8,7 @@ legacy VTK and LAMMPS dump exports), ``material`` (0-based index into the scenar
 ``series.pvd`` is a VTK ``Collection`` with one ``DataSet`` per frame and its ``timestep`` attribute (s);
 ParaView opens it as one time-dependent dataset.
 
-Every file is written atomically (:func:`gravelbed.fileio.atomic_write`): a frame appears complete or not
+Every file is written atomically (:func:`gravelbed.io.atomic.atomic_write`): a frame appears complete or not
 at all, and the index is rewritten after each frame, so an interrupted run leaves a valid series of the
 frames written so far. The format is small and documented (https://docs.vtk.org/en/latest/design_documents/
 VTKFileFormats.html), so it is written here with numpy and ``xml.etree`` rather than through a mesh I/O
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fileio import atomic_write, atomic_write_text
+from .atomic import atomic_write, atomic_write_text, stale_temporaries
 
 __all__ = ["write_vtu", "read_vtu", "read_pvd", "write_pvd", "VtuSeries", "VtuSeriesError"]
 
@@ -204,9 +204,9 @@ class VtuSeries:
         """Start the series at simulated time ``sim_time`` (s); time step ``dt`` (s) sets the tolerance."""
         self.check()
         # temporary files of a run killed while writing (ours alone: the caller holds the folder's lock)
-        for tmp in self.outdir.glob(f"{self.index_name}.*.tmp"):
+        for tmp in stale_temporaries(self.outdir, self.index_name):
             tmp.unlink(missing_ok=True)
-        for tmp in (self.outdir / self.frames_dir).glob("frame_*.vtu.*.tmp"):
+        for tmp in stale_temporaries(self.outdir / self.frames_dir, "frame_*.vtu", pattern=True):
             tmp.unlink(missing_ok=True)
         self._tol = 0.5 * dt
         self.frames = []

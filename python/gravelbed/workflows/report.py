@@ -377,6 +377,6 @@ def build_report(
 
 def write_report(path, text: str) -> None:
     """Write the page atomically."""
-    from gravelbed.fileio import atomic_write_text
+    from gravelbed.io.atomic import atomic_write_text
 
     atomic_write_text(path, text)

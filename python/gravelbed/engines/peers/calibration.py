@@ -9,7 +9,7 @@ import math
 import os
 from pathlib import Path
 
-from ...fileio import atomic_write_text
+from ...io.atomic import atomic_write_text
 from .backend import PeerBackend
 from .contact import mix_pair
 from .launch import find_binary, run_streaming

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...fileio import atomic_write_text
+from ...io.atomic import atomic_write_text
 from .box import wrap_periodic
 from .errors import PeerRunError
 from .launch import mpi_command, run_streaming

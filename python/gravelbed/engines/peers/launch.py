@@ -11,7 +11,7 @@ from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
-from ...fileio import write_error
+from ...io.atomic import write_error
 from .errors import INSTALL_HINT, EngineNotFoundError, PeerRunError
 
 __all__ = ["find_binary", "mpi_command", "processors_grid", "run_streaming"]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...fileio import atomic_write_text
+from ...io.atomic import atomic_write_text
 from .box import domain_bounds, wrap_periodic
 from .driver import peer_provenance, settle_log
 from .errors import NoRoomRefused, PeerRunError

@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...fileio import atomic_write, atomic_write_text
 from ...grains.descriptors import PSI_EDGES, scale_free_descriptors
 from ...gsd import d_max as gsd_d_max
 from ...gsd import d_min as gsd_d_min
 from ...gsd import mean_grain_volume
+from ...io.atomic import atomic_write, atomic_write_text
 from .design import Design, Point
 from .shapes import design_sample, point_gsd
 

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...fileio import atomic_write_text
+from ...io.atomic import atomic_write_text
 from .design import LoadedDesign, Point, design_from_text, design_json, draw_points, packing_seed
 from .packing import (
     PROFILE,
