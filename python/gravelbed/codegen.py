@@ -49,6 +49,7 @@ import numpy as np
 
 from . import surrogate as _surrogate  # default_location: looked up at call time, its one home
 from .io.atomic import atomic_write_many, atomic_write_text
+from .io.hashing import file_sha256
 from .learn.schema import IDENTIFIER
 from .surrogate import _PORE_EPS, IN_PACKING, PortableModel, fold_network, load_model, model_scope
 
@@ -212,7 +213,7 @@ def export_spec(
     ds = doc.get("dataset") if isinstance(doc.get("dataset"), dict) else {}
     prov = [
         f"model: {comment_text(src_path.name) if src_path else '(in memory)'}"
-        + (f", sha256 {_sha256(src_path)}" if src_path else ""),
+        + (f", sha256 {file_sha256(src_path)}" if src_path else ""),
         f"trained: {comment_text(doc.get('created', 'unknown'))} with gravelbed "
         f"{comment_text(doc.get('gravelbed_version', 'unknown'))}; "
         f"dataset {comment_text(ds.get('file') or 'unknown')} "
@@ -240,10 +241,6 @@ def export_spec(
         provenance=prov,
         scope=model_scope(model),
     )
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 # ------------------------------------------------------------------------------------------ Fortran

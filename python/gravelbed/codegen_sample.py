@@ -163,7 +163,8 @@ class SampleExportSpec:
 def sample_export_spec(model: PortableModel, src_path: Path | None = None) -> SampleExportSpec:
     """The numbers a generated sample-level module holds; raises ValueError for a model that cannot be
     exported (an input the code does not compute, no domain, no interval)."""
-    from .codegen import _sha256, comment_text
+    from .codegen import comment_text
+    from .io.hashing import file_sha256
 
     feats = list(model.features)
     unknown = [f for f in feats if f not in SAMPLE_DESCRIPTORS]
@@ -190,7 +191,7 @@ def sample_export_spec(model: PortableModel, src_path: Path | None = None) -> Sa
     card = doc.get("model_card") if isinstance(doc.get("model_card"), dict) else {}
     prov = [
         f"model: {comment_text(src_path.name) if src_path else '(in memory)'}"
-        + (f", sha256 {_sha256(src_path)}" if src_path else ""),
+        + (f", sha256 {file_sha256(src_path)}" if src_path else ""),
         "sample-level (v2) surrogate: bulk porosity of a packing from its grain size distribution",
         f"trained: {comment_text(card.get('created') or doc.get('created') or 'unknown')} with gravelbed "
         f"{comment_text(doc.get('gravelbed_version', 'unknown'))}; "

@@ -27,7 +27,6 @@ in ``runs/*/snapshot.h5`` is copied in instead of running the DEM again. Every f
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import math
 import shutil
@@ -45,6 +44,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from . import __version__
 from .io.atomic import atomic_write, atomic_write_text
+from .io.hashing import file_sha256, json_sha256
 
 if TYPE_CHECKING:  # pragma: no cover
     from .progress import Progress
@@ -178,18 +178,6 @@ def _as_scenario(s):
 # manifests
 
 
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _input_hash(inputs: dict[str, Any]) -> str:
-    return hashlib.sha256(json.dumps(inputs, sort_keys=True, default=str).encode()).hexdigest()
-
-
 def _read_manifest(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
@@ -226,7 +214,7 @@ class _Pipeline:
         """Run ``run(folder)`` unless the stage is up to date; ``run`` writes ``outputs`` (paths relative to
         ``folder``) and returns extra information for the manifest."""
         inputs = {**inputs, "gravelbed_version": __version__}
-        ihash = _input_hash(inputs)
+        ihash = json_sha256(inputs)
         mpath = folder / "manifest.json"
         old = _read_manifest(mpath)
         if _up_to_date(folder, old, ihash):

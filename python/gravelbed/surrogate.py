@@ -29,7 +29,6 @@ What this module adds (see docs/surrogate.md):
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import math
 import os
@@ -40,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .io.atomic import atomic_write_text
+from .io.hashing import file_sha256  # re-exported: its home is gravelbed.io.hashing
 from .learn.features import FRICTION_RANGE
 from .learn.schema import ModelFileError, validate_model_doc
 
@@ -98,7 +98,6 @@ HELD_OUT_PACKINGS = "held-out packings"
 HELD_OUT_GSDS = "held-out GSDs"
 """Scope of a sample-level model's interval and scores: calibrated and measured on packings of grain size
 distributions held out of training whole (grouped folds, :mod:`gravelbed.learn.sample_model`)."""
-
 
 
 class InputError(ValueError):
@@ -772,14 +771,6 @@ def predict_porosity(
         d = model.predict_details(X, level=level, validate=validate)
         return d["porosity"], d["lower"], d["upper"]
     return model.predict(X, validate=validate)
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 # --------------------------------------------------------------------------------------------

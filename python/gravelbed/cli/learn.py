@@ -235,7 +235,8 @@ def evaluate_cmd(
     skill on campaign packings it never saw (refitted on each training side with the model's settings)."""
     import numpy as np
 
-    from ..surrogate import evaluate_model, file_sha256, load_model, model_scope, read_dataset
+    from ..io.hashing import file_sha256
+    from ..surrogate import evaluate_model, load_model, model_scope, read_dataset
 
     m = load_model(model)
     if by is not None:

@@ -87,7 +87,7 @@ def load_campaign(path: str | Path | None = None) -> CampaignData:
         raise CampaignDataError(f"{p}: protocol = {ok['protocol'][i]!r}: must be one of {list(PROTOCOLS)}")
     if len(ok) < 10:
         raise CampaignDataError(f"{p}: {len(ok)} finished packings (status = ok): at least 10 are needed")
-    from ..surrogate import file_sha256
+    from ..io.hashing import file_sha256
 
     h = file_sha256(p)
     return CampaignData(ok, y, ok["point_id"].astype(str).to_numpy(), ok["family"].astype(str).to_numpy(),
