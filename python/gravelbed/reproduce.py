@@ -321,7 +321,6 @@ def _phase_of_stages(scn) -> list[str]:
 def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
     """A finished native snapshot under ``runs`` (``runs/snapshot.h5`` or ``runs/*/snapshot.h5``) whose
     scenario has ``fingerprint``."""
-    from .engines.native import scenario_fingerprint
     from .scenario import Scenario, ScenarioError
     from .snapshot import Snapshot, SnapshotError
 
@@ -330,7 +329,7 @@ def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
             continue
         try:
             prov = Snapshot.load(cand).provenance
-            fp = scenario_fingerprint(Scenario.from_dict(prov.get("scenario") or {}))
+            fp = Scenario.from_dict(prov.get("scenario") or {}).fingerprint()
         except (SnapshotError, ScenarioError, OSError):
             continue
         if fp == fingerprint and prov.get("engine") == "native":
@@ -341,7 +340,7 @@ def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
 def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageResult:
     from .engines import native
 
-    fp = native.scenario_fingerprint(scn)
+    fp = scn.fingerprint()
     folder = pipe.outdir / "dem" / regime
     labels = [scn.stage_label(i) for i in range(len(scn.stages))]
 
@@ -379,10 +378,8 @@ def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageRes
         "scenario_fingerprint": fp,
         "engine": "native",
         "snapshot_name": scn.output.snapshot,
-        "scenario": scn.to_json_dict(),
+        "scenario": scn.fingerprint_content(),
     }
-    inputs["scenario"]["simulation"].pop("threads", None)
-    inputs["scenario"].pop("output", None)
     return pipe.stage(f"dem/{regime}", folder, inputs, [scn.output.snapshot], run)
 
 
@@ -811,7 +808,6 @@ def reproduce(
     ``log``: receives one plain line per stage event (default: stderr, nothing with ``quiet``).
     ``progress_factory``: makes the progress sink of each DEM stage (default: silent).
     """
-    from .engines.native import scenario_fingerprint
     from .progress import NullProgress
 
     st = settings or ReproduceSettings()
@@ -835,7 +831,7 @@ def reproduce(
             )
         scns[regime] = scn
         sources[regime] = {"source": str(s) if not hasattr(s, "stages") else "<Scenario>"}
-        sources[regime]["fingerprint"] = scenario_fingerprint(scn)
+        sources[regime]["fingerprint"] = scn.fingerprint()
 
     dem = {r: _dem_stage(pipe, r, scns[r], runs_dir) for r in REGIMES}
     if last < 1:

@@ -559,6 +559,25 @@ class Scenario(_Model):
     def to_json_dict(self) -> dict:
         return json.loads(self.model_dump_json())
 
+    # -------------------------------------------------------------- identity
+    def fingerprint_content(self) -> dict:
+        """The JSON of everything that affects the result: :meth:`to_json_dict` without
+        ``simulation.threads`` (runs are bit-identical at any thread count) and ``output`` (file names and
+        checkpoint cadence). What :meth:`fingerprint` hashes; reproduce manifests hold it as their input."""
+        d = self.to_json_dict()
+        d["simulation"].pop("threads", None)
+        d.pop("output", None)
+        return d
+
+    def fingerprint(self) -> str:
+        """Hex SHA-256 of :meth:`fingerprint_content` as sorted-key JSON: the scenario's identity, the one
+        home of it. It is persisted (checkpoints, snapshot provenance of the peer engines, reproduce
+        manifests, validation reuse, the campaign's results store names its folders by it), so its
+        definition never changes."""
+        from .io.hashing import json_sha256
+
+        return json_sha256(self.fingerprint_content())
+
     # -------------------------------------------------------------- lookups
     def material_index(self, name: str | None) -> int:
         if name is None:

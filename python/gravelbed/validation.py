@@ -29,7 +29,7 @@ Measured quantity per case (justified in docs/validation.md):
 Scores: R, RMSE, MAE (eqs. 24-26, :mod:`gravelbed.metrics`) of simulated (x) vs measured (y), next to the
 paper's own values. Runs are reused when a ``snapshot.h5`` under the output's ``runs/`` folder or a
 ``--runs`` folder was written by a scenario with the same fingerprint
-(:func:`gravelbed.engines.native.scenario_fingerprint`); otherwise the scenario is run natively.
+(:meth:`gravelbed.scenario.Scenario.fingerprint`); otherwise the scenario is run natively.
 """
 
 from __future__ import annotations
@@ -159,7 +159,6 @@ def _snapshot_fingerprint(path: Path) -> str | None:
     """Scenario fingerprint of a native-engine snapshot, from its provenance (None when not computable)."""
     import h5py
 
-    from .engines.native import scenario_fingerprint
     from .scenario import Scenario
 
     try:
@@ -170,7 +169,7 @@ def _snapshot_fingerprint(path: Path) -> str | None:
     if prov.get("engine") != "native" or "scenario" not in prov:
         return None
     try:
-        return scenario_fingerprint(Scenario.model_validate(prov["scenario"]))
+        return Scenario.model_validate(prov["scenario"]).fingerprint()
     except ValueError:
         return None
 
@@ -178,9 +177,8 @@ def _snapshot_fingerprint(path: Path) -> str | None:
 def find_snapshot(scenario, search: Iterable[str | Path]) -> Path | None:
     """The first ``snapshot.h5`` under the folders ``search`` (recursively) written by ``scenario``
     (same fingerprint), or None."""
-    from .engines.native import scenario_fingerprint
 
-    fp = scenario_fingerprint(scenario)
+    fp = scenario.fingerprint()
     for root in search:
         root = Path(root)
         if not root.is_dir():
@@ -205,7 +203,7 @@ def run_or_reuse(scenario, outdir: Path, search: Sequence[str | Path] = (), prog
     resume = False
     if ckpt.is_file():
         _, fp_old, _ = native.read_checkpoint(ckpt)
-        resume = fp_old == native.scenario_fingerprint(scenario)
+        resume = fp_old == scenario.fingerprint()
     log(f"running {outdir}" + (" (resumed)" if resume else ""))
     snap = native.run(scenario, outdir, resume=resume, progress=progress)
     return snap, Path(outdir) / scenario.output.snapshot, False

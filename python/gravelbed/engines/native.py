@@ -98,11 +98,16 @@ def _dem():
 
 
 def scenario_fingerprint(scn: Scenario) -> str:
-    """Hash of everything that affects the result (threads and checkpoint settings excluded)."""
-    d = scn.to_json_dict()
-    d["simulation"].pop("threads", None)
-    d.pop("output", None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+    """Deprecated for one release: :meth:`gravelbed.scenario.Scenario.fingerprint` (its one home)."""
+    import warnings
+
+    warnings.warn(
+        "gravelbed.engines.native.scenario_fingerprint is deprecated and will be removed: "
+        "use Scenario.fingerprint()",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return scn.fingerprint()
 
 
 def grain_list(scn: Scenario, index: int) -> tuple[np.ndarray, np.ndarray]:
@@ -462,7 +467,7 @@ def run(
         raise NativeRunError(f"{out}: the output folder is a file")
     ckpt_path = out / scn.output.checkpoint
     snap_path = out / scn.output.snapshot
-    fp = scenario_fingerprint(scn)
+    fp = scn.fingerprint()
     threads = scn.simulation.threads
     series = None
     if vtk_every is not None:

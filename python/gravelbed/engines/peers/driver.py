@@ -77,7 +77,6 @@ def run_peer(
     from ...progress import NullProgress, planned_time
     from ...scenario import ScenarioError
     from ...snapshot import Container, Snapshot, read_lammps_dump
-    from ..native import scenario_fingerprint
 
     problems = scenario.cross_check()
     if problems:
@@ -85,7 +84,7 @@ def run_peer(
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     snap_path = out / scenario.output.snapshot
-    fp = scenario_fingerprint(scenario)
+    fp = scenario.fingerprint()
     if resume and snap_path.exists():
         try:
             old = Snapshot.load(snap_path)

@@ -202,7 +202,6 @@ def run_segmented(
     from ...scenario import InsertStage
     from ...snapshot import Container, Snapshot, read_lammps_dump
     from .. import native
-    from ..native import scenario_fingerprint
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -211,7 +210,7 @@ def run_segmented(
             old = Snapshot.load(out / scenario.output.snapshot)
             if old.provenance.get("engine") == engine and old.provenance.get(
                 "fingerprint"
-            ) == scenario_fingerprint(scenario):
+            ) == scenario.fingerprint():
                 return old
         except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
             pass
@@ -279,7 +278,7 @@ def run_segmented(
         snap,
         text,
         dt,
-        fingerprint=scenario_fingerprint(scenario),
+        fingerprint=scenario.fingerprint(),
         settle=settle_log(scenario, tp.unsettled),
         input_script="".join(f"# ===== segment {k} =====\n{s}" for k, s in enumerate(seg.scripts)),
         segments=seg.k,

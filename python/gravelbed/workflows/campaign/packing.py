@@ -429,7 +429,7 @@ def run_packing(task: PackingTask, retry_failed: bool = False) -> dict:
             try:
                 s = Snapshot.load(snap_path)
                 if (
-                    native.scenario_fingerprint(Scenario.from_dict(s.provenance["scenario"]))
+                    Scenario.from_dict(s.provenance["scenario"]).fingerprint()
                     == task.fingerprint
                 ):
                     snap = s

@@ -87,8 +87,6 @@ def plan_campaign(
 ) -> tuple[list[PackingTask], pd.DataFrame]:
     """Every packing task of the design and the points table (nothing is written). ``store``: a results
     store (``packing.store_result``) consulted before a packing runs and filled when it ends."""
-    from ...engines.native import scenario_fingerprint
-
     d = loaded.design
     out = Path(outdir)
     tasks = []
@@ -99,7 +97,7 @@ def plan_campaign(
         for rep in range(d.seeds):
             seed = packing_seed(d.seed, p, rep)
             scn = build_scenario(d, p, seed, curves)
-            fp = scenario_fingerprint(scn)
+            fp = scn.fingerprint()
             n_est = estimate_grains(scn)
             pid = f"{p.point_id}-s{rep}"
             tasks.append(
