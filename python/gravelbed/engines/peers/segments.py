@@ -208,9 +208,10 @@ def run_segmented(
     if resume and (out / scenario.output.snapshot).exists():
         try:
             old = Snapshot.load(out / scenario.output.snapshot)
-            if old.provenance.get("engine") == engine and old.provenance.get(
-                "fingerprint"
-            ) == scenario.fingerprint():
+            if (
+                old.provenance.get("engine") == engine
+                and old.provenance.get("fingerprint") == scenario.fingerprint()
+            ):
                 return old
         except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
             pass

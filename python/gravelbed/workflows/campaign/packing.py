@@ -428,10 +428,7 @@ def run_packing(task: PackingTask, retry_failed: bool = False) -> dict:
         if snap_path.is_file():
             try:
                 s = Snapshot.load(snap_path)
-                if (
-                    Scenario.from_dict(s.provenance["scenario"]).fingerprint()
-                    == task.fingerprint
-                ):
+                if Scenario.from_dict(s.provenance["scenario"]).fingerprint() == task.fingerprint:
                     snap = s
             except Exception:  # noqa: BLE001 - an unreadable snapshot is rerun
                 snap = None
