@@ -27,7 +27,6 @@ in ``runs/*/snapshot.h5`` is copied in instead of running the DEM again. Every f
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import json
 import math
 import shutil
@@ -44,7 +43,8 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
 from . import __version__
-from .fileio import atomic_write, atomic_write_text
+from .io.atomic import atomic_write, atomic_write_text
+from .io.hashing import file_sha256, json_sha256
 
 if TYPE_CHECKING:  # pragma: no cover
     from .progress import Progress
@@ -178,18 +178,6 @@ def _as_scenario(s):
 # manifests
 
 
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _input_hash(inputs: dict[str, Any]) -> str:
-    return hashlib.sha256(json.dumps(inputs, sort_keys=True, default=str).encode()).hexdigest()
-
-
 def _read_manifest(path: Path) -> dict[str, Any] | None:
     try:
         return json.loads(path.read_text(encoding="utf-8"))
@@ -226,7 +214,7 @@ class _Pipeline:
         """Run ``run(folder)`` unless the stage is up to date; ``run`` writes ``outputs`` (paths relative to
         ``folder``) and returns extra information for the manifest."""
         inputs = {**inputs, "gravelbed_version": __version__}
-        ihash = _input_hash(inputs)
+        ihash = json_sha256(inputs)
         mpath = folder / "manifest.json"
         old = _read_manifest(mpath)
         if _up_to_date(folder, old, ihash):
@@ -333,7 +321,6 @@ def _phase_of_stages(scn) -> list[str]:
 def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
     """A finished native snapshot under ``runs`` (``runs/snapshot.h5`` or ``runs/*/snapshot.h5``) whose
     scenario has ``fingerprint``."""
-    from .engines.native import scenario_fingerprint
     from .scenario import Scenario, ScenarioError
     from .snapshot import Snapshot, SnapshotError
 
@@ -342,7 +329,7 @@ def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
             continue
         try:
             prov = Snapshot.load(cand).provenance
-            fp = scenario_fingerprint(Scenario.from_dict(prov.get("scenario") or {}))
+            fp = Scenario.from_dict(prov.get("scenario") or {}).fingerprint()
         except (SnapshotError, ScenarioError, OSError):
             continue
         if fp == fingerprint and prov.get("engine") == "native":
@@ -353,7 +340,7 @@ def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
 def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageResult:
     from .engines import native
 
-    fp = native.scenario_fingerprint(scn)
+    fp = scn.fingerprint()
     folder = pipe.outdir / "dem" / regime
     labels = [scn.stage_label(i) for i in range(len(scn.stages))]
 
@@ -391,10 +378,8 @@ def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageRes
         "scenario_fingerprint": fp,
         "engine": "native",
         "snapshot_name": scn.output.snapshot,
-        "scenario": scn.to_json_dict(),
+        "scenario": scn.fingerprint_content(),
     }
-    inputs["scenario"]["simulation"].pop("threads", None)
-    inputs["scenario"].pop("output", None)
     return pipe.stage(f"dem/{regime}", folder, inputs, [scn.output.snapshot], run)
 
 
@@ -823,7 +808,6 @@ def reproduce(
     ``log``: receives one plain line per stage event (default: stderr, nothing with ``quiet``).
     ``progress_factory``: makes the progress sink of each DEM stage (default: silent).
     """
-    from .engines.native import scenario_fingerprint
     from .progress import NullProgress
 
     st = settings or ReproduceSettings()
@@ -847,7 +831,7 @@ def reproduce(
             )
         scns[regime] = scn
         sources[regime] = {"source": str(s) if not hasattr(s, "stages") else "<Scenario>"}
-        sources[regime]["fingerprint"] = scenario_fingerprint(scn)
+        sources[regime]["fingerprint"] = scn.fingerprint()
 
     dem = {r: _dem_stage(pipe, r, scns[r], runs_dir) for r in REGIMES}
     if last < 1:

@@ -29,7 +29,6 @@ history and random state included) and the driver state; it is written atomicall
 from __future__ import annotations
 
 import datetime as _dt
-import glob
 import hashlib
 import json
 import math
@@ -42,6 +41,7 @@ import numpy as np
 
 from .. import __version__
 from .. import gsd as _gsd
+from ..io.atomic import atomic_path, stale_temporaries
 from ..io.lock import output_lock
 from ..io.vtu import VtuSeries, VtuSeriesError
 from ..progress import NullProgress, stage_spans
@@ -56,7 +56,7 @@ from ..scenario import (
     region_engine_json,
 )
 from ..snapshot import FORMAT as SNAPSHOT_FORMAT
-from ..snapshot import Container, Snapshot, atomic_write
+from ..snapshot import Container, Snapshot
 
 __all__ = ["run", "NativeRunError", "grain_list", "read_checkpoint"]
 
@@ -98,11 +98,16 @@ def _dem():
 
 
 def scenario_fingerprint(scn: Scenario) -> str:
-    """Hash of everything that affects the result (threads and checkpoint settings excluded)."""
-    d = scn.to_json_dict()
-    d["simulation"].pop("threads", None)
-    d.pop("output", None)
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
+    """Deprecated for one release: :meth:`gravelbed.scenario.Scenario.fingerprint` (its one home)."""
+    import warnings
+
+    warnings.warn(
+        "gravelbed.engines.native.scenario_fingerprint is deprecated and will be removed: "
+        "use Scenario.fingerprint()",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return scn.fingerprint()
 
 
 def grain_list(scn: Scenario, index: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,7 +182,7 @@ def write_checkpoint(path: Path, state: DriverState, fingerprint: str, engine_by
         {"state": asdict(state), "fingerprint": fingerprint, "gravelbed_version": __version__}
     ).encode()
     body = struct.pack("<Q", len(header)) + header + engine_bytes
-    with atomic_write(path) as tmp:
+    with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(_MAGIC)
             f.write(hashlib.sha256(body).digest())
@@ -462,7 +467,7 @@ def run(
         raise NativeRunError(f"{out}: the output folder is a file")
     ckpt_path = out / scn.output.checkpoint
     snap_path = out / scn.output.snapshot
-    fp = scenario_fingerprint(scn)
+    fp = scn.fingerprint()
     threads = scn.simulation.threads
     series = None
     if vtk_every is not None:
@@ -475,7 +480,7 @@ def run(
     with output_lock(out):
         # temporary files of a run killed while writing (SIGKILL, power loss): ours alone, as we hold the lock
         for name in (scn.output.checkpoint, scn.output.snapshot):
-            for tmp in out.glob(f".{glob.escape(name)}.*.tmp"):
+            for tmp in stale_temporaries(out, name):
                 tmp.unlink(missing_ok=True)
         if resume and ckpt_path.exists():
             state, fp_old, blob = read_checkpoint(ckpt_path)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...fileio import atomic_write_text
+from ...io.atomic import atomic_write_text
 from .box import domain_bounds, wrap_periodic
 from .driver import peer_provenance, settle_log
 from .errors import NoRoomRefused, PeerRunError
@@ -202,16 +202,16 @@ def run_segmented(
     from ...scenario import InsertStage
     from ...snapshot import Container, Snapshot, read_lammps_dump
     from .. import native
-    from ..native import scenario_fingerprint
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     if resume and (out / scenario.output.snapshot).exists():
         try:
             old = Snapshot.load(out / scenario.output.snapshot)
-            if old.provenance.get("engine") == engine and old.provenance.get(
-                "fingerprint"
-            ) == scenario_fingerprint(scenario):
+            if (
+                old.provenance.get("engine") == engine
+                and old.provenance.get("fingerprint") == scenario.fingerprint()
+            ):
                 return old
         except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
             pass
@@ -279,7 +279,7 @@ def run_segmented(
         snap,
         text,
         dt,
-        fingerprint=scenario_fingerprint(scenario),
+        fingerprint=scenario.fingerprint(),
         settle=settle_log(scenario, tp.unsettled),
         input_script="".join(f"# ===== segment {k} =====\n{s}" for k, s in enumerate(seg.scripts)),
         segments=seg.k,

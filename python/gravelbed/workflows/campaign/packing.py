@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...fileio import atomic_write, atomic_write_text
 from ...grains.descriptors import PSI_EDGES, scale_free_descriptors
 from ...gsd import d_max as gsd_d_max
 from ...gsd import d_min as gsd_d_min
 from ...gsd import mean_grain_volume
+from ...io.atomic import atomic_write, atomic_write_text
 from .design import Design, Point
 from .shapes import design_sample, point_gsd
 
@@ -428,10 +428,7 @@ def run_packing(task: PackingTask, retry_failed: bool = False) -> dict:
         if snap_path.is_file():
             try:
                 s = Snapshot.load(snap_path)
-                if (
-                    native.scenario_fingerprint(Scenario.from_dict(s.provenance["scenario"]))
-                    == task.fingerprint
-                ):
+                if Scenario.from_dict(s.provenance["scenario"]).fingerprint() == task.fingerprint:
                     snap = s
             except Exception:  # noqa: BLE001 - an unreadable snapshot is rerun
                 snap = None
