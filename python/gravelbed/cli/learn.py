@@ -175,7 +175,7 @@ def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ense
         seed=seed,
         progress=lambda m: err_console.print(m),
     )
-    from ..fileio import atomic_write_text
+    from ..io.atomic import atomic_write_text
     from ..learn.campaign_training import model_card_markdown
 
     PortableModel(rep["doc"], source=str(output)).save(output)
