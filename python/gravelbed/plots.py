@@ -313,10 +313,10 @@ def plot_parity(y_true, y_pred, ax=None, label: str | None = None, title: str | 
     return fig
 
 
-def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None = None):
+def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None = None, held: str = "GSD"):
     """Three panels of a campaign and the sample-level surrogate's held-out predictions: porosity against
     σg of the log-normal beds (by protocol), against the fines fraction of the bimodal mixtures (coloured
-    by size ratio d/D), and predicted (GSD held out) against DEM porosity with the interval, by family."""
+    by size ratio d/D), and predicted (``held`` held out) against DEM porosity with interval, per family."""
     fig, axs = plt.subplots(1, 3, figsize=(13.5, 4.4))
     ok = table
     ln = ok[ok["family"] == "lognormal"]
@@ -349,7 +349,8 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     a, b = float(min(y.min(), p.min())), float(max(y.max(), p.max()))
     axs[2].plot([a, b], [a, b], "k-", lw=0.8)
     axs[2].set_xlabel("DEM porosity (–)")
-    axs[2].set_ylabel("surrogate, GSD held out (–)")
+    axs[2].set_ylabel(f"surrogate, {held} held out (–)")
+    axs[2].set_ylim(a - 0.03, b + 0.03)  # intervals widened far outside the domain run off the panel
     axs[2].set_title("held-out predictions with their interval")
     axs[2].grid(alpha=0.3)
     axs[2].legend(fontsize=8)

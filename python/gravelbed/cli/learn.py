@@ -148,11 +148,12 @@ def _print_skill(sk: dict) -> None:
     names = {
         "gsd": "held out by grain size distribution (grouped K-fold)",
         "gsd_by_family": "held out by GSD, per family (surrogate)",
+        "family_by_family": "leave one family out, per family held out (surrogate)",
         "family": "leave one family out",
         "extrapolation": "extrapolation: fines-rich bimodal mixtures held out",
     }
     for k, df in sk["tables"].items():
-        cols = ["family", *_SKILL_COLS[1:]] if k == "gsd_by_family" else _SKILL_COLS
+        cols = ["family", *_SKILL_COLS[1:]] if k.endswith("_by_family") else _SKILL_COLS
         _print_frame(names.get(k, k), df, cols)
     nf = sk["noise_floor"]
     console.print(
@@ -221,7 +222,10 @@ def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | N
 
         scheme = "gsd" if by == "gsd" else "family"
         fig = plot_campaign_skill(
-            data.table, sk["predictions"][scheme], title=f"{model.name}: held out by {by}"
+            data.table,
+            sk["predictions"][scheme],
+            title=f"{model.name}: held out by {by}",
+            held="GSD" if by == "gsd" else "family",
         )
         for p in save_figure(fig, figure):
             console.print(f"wrote {p}", highlight=False)

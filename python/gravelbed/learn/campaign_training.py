@@ -190,12 +190,13 @@ def model_card_markdown(doc: dict[str, Any]) -> str:
         lines += _md_table(met["selection"], ["candidate", "portable", "rmse", "rmse_over_best_portable"])
     names = {"gsd": "Held out by grain size distribution (grouped 5-fold)",
              "gsd_by_family": "Held out by GSD, per family", "family": "Leave one family out",
+             "family_by_family": "Leave one family out, per family held out",
              "extrapolation": "Extrapolation: fines-rich bimodal mixtures held out"}  # fmt: skip
     cols = ["method", "n", "R", "RMSE", "MAE", "bias", "coverage", "width", "inside_domain"]
     for k, title in names.items():
         if k in met:
             lines += ["", f"## {title}", ""]
-            lines += _md_table(met[k], ["family", *cols[1:]] if k == "gsd_by_family" else cols)
+            lines += _md_table(met[k], ["family", *cols[1:]] if k.endswith("_by_family") else cols)
     nf = met.get("noise_floor")
     if nf:
         lines += ["", f"Seed-to-seed noise floor (pooled sd of replicate seeds of one GSD): "

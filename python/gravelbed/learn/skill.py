@@ -208,11 +208,11 @@ def skill_tables(
                     recs.append({"method": c, **scores(y[ok], v[ok])})
         recs.append({"method": "seed-to-seed noise floor", "RMSE": floor["sigma_seed"]})
         tables[scheme] = pd.DataFrame(recs)
-        if scheme == "gsd":
+        if scheme in ("gsd", "family"):
             fam_rows = []
             for fam in np.unique(data.family[rows_idx]):
                 sel = data.family[rows_idx] == fam
                 fam_rows.append({"family": fam, **scores(y[sel], cv["pred"][sel], cv["lower"][sel],
                                                          cv["upper"][sel])})  # fmt: skip
-            tables["gsd_by_family"] = pd.DataFrame(fam_rows)
+            tables[f"{scheme}_by_family"] = pd.DataFrame(fam_rows)
     return {"tables": tables, "noise_floor": floor, "predictions": predictions}
