@@ -1,0 +1,237 @@
+//! The evaluator against a naive triple loop with `f64::tanh`, and its determinism: the same bits
+//! for every thread count, kernel, chunking and position of a row.
+use gravelbed_surrogate::{EvalError, FoldedNet, Kernel, CHUNK_ROWS};
+
+/// splitmix64: a tiny deterministic generator (no dependency needed for test data).
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^= z >> 31;
+        lo + (hi - lo) * ((z >> 11) as f64 * (1.0 / (1u64 << 53) as f64))
+    }
+    fn vec(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
+        (0..n).map(|_| self.uniform(lo, hi)).collect()
+    }
+}
+
+struct Case {
+    p: usize,
+    h: usize,
+    m: usize,
+    a: Vec<f64>,
+    c: Vec<f64>,
+    b: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl Case {
+    fn random(rng: &mut Rng, p: usize, h: usize, m: usize) -> Case {
+        // weights of the size trained surrogates have after folding (scaled inputs, |A| ~ 1)
+        Case {
+            p,
+            h,
+            m,
+            a: rng.vec(p * h, -2.0, 2.0),
+            c: rng.vec(h, -2.0, 2.0),
+            b: rng.vec(h * m, -0.5, 0.5),
+            d: rng.vec(m, -1.0, 1.0),
+        }
+    }
+    fn net(&self) -> FoldedNet {
+        FoldedNet::new(
+            &self.a,
+            [self.p, self.h],
+            &self.c,
+            &self.b,
+            [self.h, self.m],
+            &self.d,
+        )
+        .unwrap()
+    }
+    /// y = tanh(X A + c) B + d, the definition, one row at a time.
+    fn naive(&self, x: &[f64]) -> Vec<f64> {
+        let n = x.len() / self.p;
+        let mut y = vec![0.0; n * self.m];
+        for r in 0..n {
+            for k in 0..self.m {
+                let mut s = self.d[k];
+                for j in 0..self.h {
+                    let mut t = self.c[j];
+                    for i in 0..self.p {
+                        t += x[r * self.p + i] * self.a[i * self.h + j];
+                    }
+                    s += t.tanh() * self.b[j * self.m + k];
+                }
+                y[r * self.m + k] = s;
+            }
+        }
+        y
+    }
+}
+
+fn eval(net: &FoldedNet, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![f64::NAN; x.len() / net.inputs() * net.outputs()];
+    net.forward(x, &mut y).unwrap();
+    y
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn matches_the_naive_triple_loop_on_random_networks() {
+    let mut rng = Rng(7);
+    let mut worst = 0.0f64;
+    // (inputs, hidden units in all members = K * h, outputs): the paper's networks (3 or 10
+    // inputs, 8 hidden, K = 1 or 5, mean or members), a v2-like one and wide ones up to 200
+    let shapes = [
+        (3, 8, 1),
+        (10, 8, 1),
+        (3, 40, 5),
+        (3, 40, 1),
+        (10, 40, 5),
+        (12, 80, 1),
+        (12, 80, 5),
+        (20, 120, 3),
+        (40, 200, 5),
+        (40, 200, 1),
+        (5, 1, 2),
+    ];
+    for (p, h, m) in shapes {
+        let case = Case::random(&mut rng, p, h, m);
+        let net = case.net();
+        for n in [0, 1, 15, 16, 17, 100, CHUNK_ROWS + 37] {
+            let x = rng.vec(n * p, -3.0, 3.0);
+            let got = eval(&net, &x);
+            let err = max_abs_diff(&got, &case.naive(&x));
+            assert!(err <= 1e-9, "p {p} H {h} m {m} n {n}: max error {err:e}");
+            worst = worst.max(err);
+        }
+    }
+    println!("max |fast - naive| over all shapes: {worst:e}");
+    // the activation is accurate to a few ulp, so the outputs agree far better than 1e-9
+    assert!(worst < 1e-13, "{worst:e}");
+}
+
+#[test]
+fn far_outside_rows_saturate_and_nan_rows_stay_nan() {
+    let mut rng = Rng(11);
+    let case = Case::random(&mut rng, 10, 40, 5);
+    let net = case.net();
+    let mut x = rng.vec(64 * 10, -3.0, 3.0);
+    for v in &mut x[10..200] {
+        *v *= 1e6; // rows 1..20: pre-activations of order 1e6, every unit at +-1
+    }
+    let got = eval(&net, &x);
+    assert!(got.iter().all(|v| v.is_finite()));
+    assert!(max_abs_diff(&got, &case.naive(&x)) <= 1e-12);
+    let mut xn = x.clone();
+    xn[3 * 10 + 4] = f64::NAN; // row 3
+    xn[40 * 10] = f64::INFINITY; // row 40: inf * A gives +-inf pre-activations, tanh -> +-1
+    let gn = eval(&net, &xn);
+    let want = case.naive(&xn);
+    for r in 0..64 {
+        let (row, wrow) = (&gn[r * 5..r * 5 + 5], &want[r * 5..r * 5 + 5]);
+        if r == 3 {
+            assert!(row.iter().all(|v| v.is_nan()), "NaN row gave {row:?}");
+        } else if r == 40 {
+            // inf * A[i, j] is +-inf: the same NaN pattern as the definition (inf - inf
+            // cannot occur with one infinite input and nonzero weights), finite outputs
+            assert!(row.iter().all(|v| v.is_finite()), "inf row gave {row:?}");
+            assert!(max_abs_diff(row, wrow) <= 1e-12);
+        } else {
+            // the other rows of the block are untouched by the bad ones
+            assert_eq!(bits(row), bits(&got[r * 5..r * 5 + 5]), "row {r}");
+        }
+    }
+}
+
+#[test]
+fn same_bits_for_every_thread_count_kernel_and_chunking() {
+    let mut rng = Rng(3);
+    let case = Case::random(&mut rng, 12, 80, 5);
+    let net = case.net();
+    let n = 3 * CHUNK_ROWS + 123; // several parallel chunks and a short last block
+    let x = rng.vec(n * 12, -3.0, 3.0);
+    let mut reference = vec![0.0; n * 5];
+    net.forward_with(Kernel::Portable, false, &x, &mut reference)
+        .unwrap();
+    for threads in [1, 2, 4] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        for kernel in Kernel::available() {
+            let mut y = vec![0.0; n * 5];
+            pool.install(|| net.forward_with(kernel, true, &x, &mut y))
+                .unwrap();
+            assert_eq!(bits(&y), bits(&reference), "{threads} threads, {kernel:?}");
+        }
+        let y = pool.install(|| eval(&net, &x));
+        assert_eq!(bits(&y), bits(&reference), "{threads} threads, forward()");
+    }
+    // a row gives the same bits wherever it sits: evaluated alone, or from an odd offset
+    for (start, len) in [(0, 1), (5, 1), (17, 40), (CHUNK_ROWS - 3, 9), (n - 7, 7)] {
+        let part = eval(&net, &x[start * 12..(start + len) * 12]);
+        assert_eq!(
+            bits(&part),
+            bits(&reference[start * 5..(start + len) * 5]),
+            "rows {start}..{}",
+            start + len
+        );
+    }
+}
+
+#[test]
+fn shape_errors_name_the_argument() {
+    let arg = |e: EvalError| match e {
+        EvalError::Shape { arg, .. } => arg,
+        other => panic!("not a shape error: {other}"),
+    };
+    let (a, c, b, d) = (vec![0.0; 6], vec![0.0; 2], vec![0.0; 2], vec![0.0; 1]);
+    assert!(FoldedNet::new(&a, [3, 2], &c, &b, [2, 1], &d).is_ok());
+    assert_eq!(
+        arg(FoldedNet::new(&a, [3, 3], &c, &b, [2, 1], &d).unwrap_err()),
+        "A"
+    );
+    assert_eq!(
+        arg(FoldedNet::new(&[], [0, 2], &c, &b, [2, 1], &d).unwrap_err()),
+        "A"
+    );
+    assert_eq!(
+        arg(FoldedNet::new(&a, [3, 2], &c[..1], &b, [2, 1], &d).unwrap_err()),
+        "c"
+    );
+    assert_eq!(
+        arg(FoldedNet::new(&a, [3, 2], &c, &b, [1, 2], &d).unwrap_err()),
+        "B"
+    );
+    assert_eq!(
+        arg(FoldedNet::new(&a, [3, 2], &c, &b[..1], [2, 1], &d).unwrap_err()),
+        "B"
+    );
+    assert_eq!(
+        arg(FoldedNet::new(&a, [3, 2], &c, &b, [2, 1], &[0.0; 2]).unwrap_err()),
+        "d"
+    );
+    let net = FoldedNet::new(&a, [3, 2], &c, &b, [2, 1], &d).unwrap();
+    let msg = net.check_input_shape([4, 2]).unwrap_err().to_string();
+    assert!(msg.starts_with("`X`") && msg.contains("(n, 3)"), "{msg}");
+    assert!(net.check_input_shape([4, 3]).is_ok());
+    let mut y = [0.0; 2];
+    assert_eq!(arg(net.forward(&[0.0; 7], &mut y).unwrap_err()), "X");
+    assert_eq!(arg(net.forward(&[0.0; 9], &mut y).unwrap_err()), "out");
+    assert!(net.forward(&[0.0; 6], &mut y).is_ok());
+}
