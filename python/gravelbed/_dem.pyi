@@ -62,3 +62,19 @@ class Simulation:
 
 def rayleigh_time(radius: float, density: float, youngs_modulus: float, poisson_ratio: float) -> float: ...
 def max_time_step(radius: float, density: float, youngs_modulus: float, poisson_ratio: float) -> float: ...
+def folded_forward(
+    X: npt.ArrayLike,
+    A: npt.ArrayLike,
+    c: npt.ArrayLike,
+    B: npt.ArrayLike,
+    d: npt.ArrayLike,
+    threads: int | None = None,
+) -> np.ndarray:
+    """y = tanh(X·A + c)·B + d of the folded surrogate, an (n, m) float64 array (crates/surrogate).
+
+    X (n, p), A (p, H), c (H,), B (H, m), d (m,), any float-convertible arrays. tanh is the crate's
+    vectorised one (max error 2.2e-16 absolute against libm); the result is bit-identical for any
+    ``threads`` (None: all cores). A wrong shape raises ValueError naming the argument."""
+
+def folded_forward_kernel() -> str:
+    """Instruction set folded_forward uses on this CPU: "avx512", "avx2" or "portable" (SSE2)."""

@@ -13,9 +13,12 @@ What this module adds (see docs/surrogate.md):
   width is calibrated on held-out calibration rows (split-conformal on the ensemble spread).
 * A physical guard: porosity is clipped to (0, 1) (:class:`PhysicalBoundsWarning`) and inputs
   outside the training range raise :class:`OutOfTrainingRangeWarning`.
-* :class:`PortableModel` — the saved JSON model evaluated with numpy alone. scikit-learn (and
-  pandas) are imported only inside the functions that train; loading and predicting never import
-  them. :func:`mlp_forward` is the whole evaluator (a few lines, easy to port to C/Fortran).
+* :class:`PortableModel` — the saved JSON model evaluated without scikit-learn: the folded network
+  (:func:`fold_network`) runs in the Rust evaluator of ``gravelbed._dem`` when the compiled
+  extension has it, else in numpy (:func:`folded_forward`; the numpy path stays the reference).
+  scikit-learn (and pandas) are imported only inside the functions that train; loading and
+  predicting never import them. :func:`mlp_forward` is the whole evaluator (a few lines, easy to
+  port to C/Fortran).
 * :func:`predict_porosity` — the Python API (``gravelbed train``, ``evaluate`` and ``predict`` are in
   :mod:`gravelbed.cli.learn`).
 """
@@ -49,6 +52,9 @@ __all__ = [
     "mlp_forward",
     "fold_network",
     "folded_forward",
+    "rust_evaluator",
+    "EVALUATORS",
+    "DEFAULT_EVALUATOR",
     "load_model",
     "predict_porosity",
     "file_sha256",
@@ -161,11 +167,69 @@ def fold_network(x_mean, x_scale, W1, b1, W2, b2, y_mean, y_scale):
     return A, c, B, d
 
 
-def folded_forward(X, A, c, B, d, chunk: int = 8192, threads: int = 1) -> np.ndarray:
-    """y = tanh(X·A + c)·B + d in row chunks; B (K·h, m) gives (n, m) outputs (m = K members,
-    or m = 1 with B averaged over members for the ensemble mean). ``threads`` > 1 runs chunks in
-    a thread pool (numpy releases the GIL in matmul and tanh)."""
+#: Evaluators of :func:`folded_forward`: ``"rust"`` is ``gravelbed._dem.folded_forward``
+#: (crates/surrogate: vectorised tanh, max error 2.2e-16 against libm, bit-identical for any thread
+#: count); ``"numpy"`` is the numpy reference below; ``"auto"`` takes the Rust one when the compiled
+#: extension has it, else numpy.
+EVALUATORS = ("auto", "rust", "numpy")
+#: The evaluator used when ``folded_forward(..., evaluator=None)`` (and so by
+#: :class:`PortableModel` unless its ``evaluator`` attribute is set); tests set it to ``"numpy"``
+#: to force the reference.
+DEFAULT_EVALUATOR = "auto"
+_RUST_UNSET = object()
+_rust_forward: Any = _RUST_UNSET
+
+
+def rust_evaluator():
+    """``gravelbed._dem.folded_forward``, or None when the compiled extension is missing or predates
+    it (looked up once). Importing it loads numpy only, so prediction stays free of scikit-learn,
+    pandas and scipy."""
+    global _rust_forward
+    if _rust_forward is _RUST_UNSET:
+        try:
+            from . import _dem
+        except ImportError:
+            _rust_forward = None
+        else:
+            _rust_forward = getattr(_dem, "folded_forward", None)
+    return _rust_forward
+
+
+def _resolve_evaluator(evaluator: str | None):
+    """The Rust function for ``evaluator`` (None → :data:`DEFAULT_EVALUATOR`), or None for numpy."""
+    name = DEFAULT_EVALUATOR if evaluator is None else evaluator
+    if name not in EVALUATORS:
+        raise ValueError(f"evaluator must be one of {EVALUATORS}, got {name!r}")
+    if name == "numpy":
+        return None
+    fn = rust_evaluator()
+    if fn is None and name == "rust":
+        raise RuntimeError(
+            "evaluator='rust' needs gravelbed._dem with folded_forward (build the extension: maturin)"
+        )
+    return fn
+
+
+def folded_forward(
+    X, A, c, B, d, chunk: int = 8192, threads: int | None = None, evaluator: str | None = None
+) -> np.ndarray:
+    """y = tanh(X·A + c)·B + d, shape (n, m): B (K·h, m) gives m = K members, or m = 1 with B
+    averaged over members for the ensemble mean.
+
+    ``evaluator`` (None → :data:`DEFAULT_EVALUATOR`, see :data:`EVALUATORS`) picks the Rust
+    evaluator (≈5–10× faster than numpy here, independent of how numpy vectorises ``tanh``) or the
+    numpy reference; both agree to ~1e-15. ``threads``: worker threads, None = all cores for Rust
+    (its result is bit-identical for any count), one for numpy, whose row ``chunk``s (rows per
+    step, for cache) otherwise run in a thread pool (numpy releases the GIL in matmul and tanh)."""
     X = np.asarray(X, dtype=np.float64)
+    fn = _resolve_evaluator(evaluator)
+    if fn is not None:
+        return fn(X, A, c, B, d, threads=threads)
+    return _folded_forward_numpy(X, A, c, B, d, chunk, 1 if threads is None else threads)
+
+
+def _folded_forward_numpy(X: np.ndarray, A, c, B, d, chunk: int, threads: int) -> np.ndarray:
+    """The numpy reference of :func:`folded_forward`: matmul, ``np.tanh``, matmul, in row chunks."""
     n = X.shape[0]
     out = np.empty((n, B.shape[1]), dtype=np.float64)
 
@@ -314,7 +378,9 @@ def _check_values(M: np.ndarray, features: list[str], fraction_idx: list[int], t
 
 
 class PortableModel:
-    """A trained surrogate evaluated with numpy alone (what ``load_model`` returns).
+    """A trained surrogate evaluated without scikit-learn (what ``load_model`` returns): the folded
+    network in the Rust evaluator when ``gravelbed._dem`` has it, else numpy (``evaluator``,
+    ``threads``: see :func:`folded_forward`).
 
     Attributes are plain numpy arrays and lists; ``meta`` keeps the rest of the JSON document
     (training metadata, metrics, dataset hash, versions).
@@ -352,7 +418,10 @@ class PortableModel:
         self.train_max = np.asarray(rng["max"], dtype=np.float64)
         self.interval: dict[str, float] = dict(doc.get("interval") or {})
         self.doc = doc
-        self.threads = 1  # chunks in a thread pool when > 1
+        # evaluator threads (None: all cores with Rust, one with numpy) and evaluator (None: the
+        # module's DEFAULT_EVALUATOR; "numpy" forces the reference), see folded_forward
+        self.threads: int | None = None
+        self.evaluator: str | None = None
         A, c, B, d = fold_network(self.x_mean, self.x_scale, self.W1, self.b1, self.W2, self.b2,
                                   self.y_mean, self.y_scale)  # fmt: skip
         self._A, self._c, self._B, self._d = A, c, B, d
@@ -436,10 +505,13 @@ class PortableModel:
             )
         return oor
 
+    def _forward(self, M: np.ndarray, B: np.ndarray, d: np.ndarray) -> np.ndarray:
+        return folded_forward(M, self._A, self._c, B, d, threads=self.threads, evaluator=self.evaluator)
+
     def predict_members(self, X, validate: bool = True) -> np.ndarray:
         """Raw (unclipped) predictions of every ensemble member, shape (K, n)."""
         M = self.prepare(X, validate)
-        return folded_forward(M, self._A, self._c, self._B, self._d, threads=self.threads).T
+        return self._forward(M, self._B, self._d).T
 
     def _clip(self, p: np.ndarray, warn: bool) -> tuple[np.ndarray, np.ndarray]:
         if p.size and _PORE_EPS <= p.min() and p.max() <= 1.0 - _PORE_EPS:  # fast path
@@ -461,7 +533,7 @@ class PortableModel:
         M, stats = self._prepare(X, validate)
         if warn:
             self._warn_range(M, stats)
-        p = folded_forward(M, self._A, self._c, self._Bmean, self._dmean, threads=self.threads)[:, 0]
+        p = self._forward(M, self._Bmean, self._dmean)[:, 0]
         return self._clip(p, warn)[0]
 
     def predict_details(self, X, level: float | None = None, validate: bool = True, warn: bool = True):
@@ -469,7 +541,7 @@ class PortableModel:
         clipped and out_of_range (boolean masks per row)."""
         M, stats = self._prepare(X, validate)
         oor = self._warn_range(M, stats) if warn else self.out_of_range(M, stats)
-        P = folded_forward(M, self._A, self._c, self._B, self._d, threads=self.threads).T
+        P = self._forward(M, self._B, self._d).T
         mean = P.mean(axis=0)
         std = P.std(axis=0) if P.shape[0] > 1 else np.zeros_like(mean)
         half = self.interval_halfwidth(std, level)

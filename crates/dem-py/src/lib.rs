@@ -1,11 +1,17 @@
-//! Thin PyO3 binding of the gravelbed DEM engine: type conversions and error mapping only.
+//! Thin PyO3 binding of the gravelbed DEM engine and of the surrogate evaluator
+//! (crates/surrogate): type conversions and error mapping only.
 use gravelbed_dem as dem;
-use numpy::{AllowTypeChange, PyArray1, PyArrayLike1, PyArrayLike2, PyArrayMethods};
+use gravelbed_surrogate as surrogate;
+use numpy::{
+    AllowTypeChange, PyArray1, PyArrayLike1, PyArrayLike2, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
-use std::sync::Arc;
+use std::borrow::Cow;
+use std::sync::{Arc, Mutex, OnceLock};
 
 create_exception!(
     gravelbed._dem,
@@ -302,6 +308,98 @@ fn max_time_step(radius: f64, density: f64, youngs_modulus: f64, poisson_ratio: 
     dem::max_time_step(radius, density, youngs_modulus, poisson_ratio)
 }
 
+type FloatArray<'py> = PyArrayLikeDyn<'py, f64, AllowTypeChange>;
+
+/// `folded_forward` argument `name` as a row-major slice after checking it has `N` dimensions.
+fn dense<'a, const N: usize>(
+    a: &'a FloatArray<'_>,
+    name: &str,
+    want: &str,
+) -> PyResult<([usize; N], Cow<'a, [f64]>)> {
+    let shape: [usize; N] = a.shape().try_into().map_err(|_| {
+        PyValueError::new_err(format!(
+            "folded_forward: `{name}`: expected a {N}-D array of shape {want}, got shape {:?}",
+            a.shape()
+        ))
+    })?;
+    // as_slice also accepts Fortran order; the evaluator needs C (row-major) order
+    let data = match a.as_slice() {
+        Ok(s) if a.is_c_contiguous() => Cow::Borrowed(s),
+        _ => Cow::Owned(a.as_array().iter().copied().collect()),
+    };
+    Ok((shape, data))
+}
+
+/// Thread pools of `folded_forward(threads=k)` by k, kept for later calls.
+type PoolCache = Mutex<Vec<(usize, Arc<rayon::ThreadPool>)>>;
+
+/// The pool of `threads` workers for `folded_forward` (built on first use).
+fn eval_pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
+    static POOLS: OnceLock<PoolCache> = OnceLock::new();
+    let mut pools = POOLS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(|e| e.into_inner());
+    if let Some((_, p)) = pools.iter().find(|(k, _)| *k == threads) {
+        return Ok(p.clone());
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map(Arc::new)
+        .map_err(|e| EngineError::new_err(format!("could not start the thread pool: {e}")))?;
+    pools.push((threads, pool.clone()));
+    Ok(pool)
+}
+
+/// y = tanh(X A + c) B + d of the folded surrogate, (n, m) float64 (see crates/surrogate).
+#[pyfunction]
+#[pyo3(signature = (X, A, c, B, d, threads=None))]
+#[allow(non_snake_case)]
+fn folded_forward<'py>(
+    py: Python<'py>,
+    X: FloatArray<'py>,
+    A: FloatArray<'py>,
+    c: FloatArray<'py>,
+    B: FloatArray<'py>,
+    d: FloatArray<'py>,
+    threads: Option<usize>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let err = |e: surrogate::EvalError| PyValueError::new_err(format!("folded_forward: {e}"));
+    if threads == Some(0) {
+        return Err(PyValueError::new_err(
+            "folded_forward: `threads`: must be >= 1 or None (all cores)",
+        ));
+    }
+    let (x_shape, x) = dense::<2>(&X, "X", "(n, p)")?;
+    let (a_shape, a) = dense::<2>(&A, "A", "(p, H)")?;
+    let (_, c) = dense::<1>(&c, "c", "(H,)")?;
+    let (b_shape, b) = dense::<2>(&B, "B", "(H, m)")?;
+    let (_, d) = dense::<1>(&d, "d", "(m,)")?;
+    let net = surrogate::FoldedNet::new(&a, a_shape, &c, &b, b_shape, &d).map_err(err)?;
+    net.check_input_shape(x_shape).map_err(err)?;
+    let pool = threads.map(eval_pool).transpose()?;
+    let mut y = vec![0.0f64; x_shape[0] * net.outputs()];
+    py.detach(|| match &pool {
+        Some(pool) => pool.install(|| net.forward(&x, &mut y)),
+        None => net.forward(&x, &mut y),
+    })
+    .map_err(err)?;
+    Ok(PyArray1::from_vec(py, y)
+        .reshape([x_shape[0], net.outputs()])?
+        .into_any())
+}
+
+/// Instruction set `folded_forward` runs with on this CPU: "avx512", "avx2" or "portable".
+#[pyfunction]
+fn folded_forward_kernel() -> &'static str {
+    match surrogate::Kernel::best() {
+        surrogate::Kernel::Avx512 => "avx512",
+        surrogate::Kernel::Avx2 => "avx2",
+        surrogate::Kernel::Portable => "portable",
+    }
+}
+
 #[pymodule]
 fn _dem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -312,5 +410,7 @@ fn _dem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Simulation>()?;
     m.add_function(wrap_pyfunction!(rayleigh_time, m)?)?;
     m.add_function(wrap_pyfunction!(max_time_step, m)?)?;
+    m.add_function(wrap_pyfunction!(folded_forward, m)?)?;
+    m.add_function(wrap_pyfunction!(folded_forward_kernel, m)?)?;
     Ok(())
 }

@@ -1,0 +1,205 @@
+"""The Rust evaluator of the folded surrogate (``gravelbed._dem.folded_forward``, crates/surrogate)
+against the numpy reference path of :func:`gravelbed.surrogate.folded_forward`.
+
+The activation and the evaluator are tested bit by bit in Rust (crates/surrogate/tests); here: the
+Python path uses it, agrees with numpy on real model shapes, inside and far outside the training
+range, keeps the input validation and the NaN behaviour, and is independent of the thread count.
+"""
+
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gravelbed import surrogate as S
+
+ROOT = Path(__file__).resolve().parents[1]
+MODEL = ROOT / "examples" / "coupling" / "model.json"  # a trained model: 3 inputs, 8 hidden, K = 5
+
+pytestmark = pytest.mark.skipif(
+    S.rust_evaluator() is None, reason="gravelbed._dem has no folded_forward (extension not rebuilt)"
+)
+
+
+def _network(p: int, h: int, K: int, seed: int):
+    """A random folded ensemble of the trained networks' size: standardised inputs, |W1| ~ 1."""
+    rs = np.random.RandomState(seed)
+    x_mean = rs.uniform(0.0, 0.5, p)
+    x_scale = rs.uniform(0.05, 0.3, p)
+    W1 = rs.normal(0.0, 1.5, (K, p, h))
+    b1 = rs.normal(0.0, 1.0, (K, h))
+    W2 = rs.normal(0.0, 1.0, (K, h))
+    b2 = rs.normal(0.0, 0.3, K)
+    A, c, B, d = S.fold_network(x_mean, x_scale, W1, b1, W2, b2, 0.35, 0.05)
+    X = x_mean + x_scale * rs.normal(0.0, 1.5, (5000, p))
+    return X, A, c, B, d
+
+
+def _both(X, A, c, B, d):
+    return (
+        S.folded_forward(X, A, c, B, d, evaluator="rust"),
+        S.folded_forward(X, A, c, B, d, evaluator="numpy"),
+    )
+
+
+@pytest.mark.parametrize(
+    "p,h,K",
+    [(3, 8, 1), (10, 8, 1), (3, 8, 5), (10, 8, 5), (12, 16, 5)],
+    ids=["paper-cls2", "paper-cls1", "cls2-K5", "cls1-K5", "v2-like"],
+)
+def test_rust_equals_numpy_on_model_shapes(p, h, K):
+    X, A, c, B, d = _network(p, h, K, seed=p * 100 + h + K)
+    rust, ref = _both(X, A, c, B, d)  # members
+    assert rust.shape == ref.shape == (X.shape[0], K)
+    assert np.max(np.abs(rust - ref)) <= 1e-9
+    Bm, dm = B.sum(axis=1, keepdims=True) / K, np.array([d.mean()])
+    rust, ref = _both(X, A, c, Bm, dm)  # ensemble mean
+    assert np.max(np.abs(rust - ref)) <= 1e-12  # a few ulp in practice
+
+
+def test_rust_equals_numpy_on_the_example_model():
+    rust, ref = S.load_model(MODEL), S.load_model(MODEL)
+    ref.evaluator = "numpy"
+    rust.evaluator = "rust"
+    rs = np.random.RandomState(4)
+    f = rs.uniform(0.0, 1.0, 20000)
+    loc = rs.uniform(rust.train_min[0], rust.train_max[0], f.size)  # inside the training range
+    X = np.column_stack([loc, f, 1.0 - f])
+    assert np.max(np.abs(rust.predict(X) - ref.predict(X))) <= 1e-9
+    assert np.max(np.abs(rust.predict_members(X) - ref.predict_members(X))) <= 1e-9
+    dr, dn = rust.predict_details(X), ref.predict_details(X)
+    for k in ("porosity", "lower", "upper", "std"):
+        assert np.max(np.abs(dr[k] - dn[k])) <= 1e-9, k
+    for k in ("clipped", "out_of_range"):
+        assert np.array_equal(dr[k], dn[k]), k
+
+
+@pytest.mark.parametrize("scale", [1e2, 1e4, 1e8, -1e6])
+def test_rows_far_outside_the_range_saturate_alike(scale):
+    X, A, c, B, d = _network(10, 8, 5, seed=9)
+    Xfar = X * scale  # pre-activations of |u| up to ~1e9: every unit at exactly +-1
+    rust, ref = _both(Xfar, A, c, B, d)
+    assert np.all(np.isfinite(rust))
+    assert np.max(np.abs(rust - ref)) <= 1e-9
+    m = S.load_model(MODEL)
+    rows = np.array([[0.01, 0.3, 0.7]]) * scale
+    members = {}
+    for ev in ("rust", "numpy"):
+        m.evaluator = ev
+        members[ev] = m.predict_members(rows, validate=False)
+        with pytest.warns(S.OutOfTrainingRangeWarning):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", S.PhysicalBoundsWarning)
+                m.predict(rows, validate=False)
+    assert np.max(np.abs(members["rust"] - members["numpy"])) <= 1e-9
+
+
+def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
+    m = S.load_model(MODEL)
+    f = np.linspace(0.0, 1.0, 40)
+    X = np.column_stack([np.full(f.size, 0.01), f, 1.0 - f])
+    X[[3, 17], [1, 0]] = np.nan
+    X[25, 2] = np.inf
+    raised, raw = {}, {}
+    for ev in ("rust", "numpy"):
+        m.evaluator = ev
+        with pytest.raises(S.InputError) as info:  # validation first, whatever the evaluator
+            m.predict(X)
+        raised[ev] = str(info.value)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            raw[ev] = (m.predict(X, validate=False), m.predict_members(X, validate=False))
+    assert raised["rust"] == raised["numpy"] and "row 3" in raised["rust"]
+    for r, n in zip(raw["rust"], raw["numpy"], strict=True):
+        assert np.array_equal(np.isnan(r), np.isnan(n))
+        ok = ~np.isnan(n)
+        assert np.max(np.abs(r[ok] - n[ok])) <= 1e-9
+    assert np.isnan(raw["rust"][0][[3, 17]]).all() and np.isnan(raw["rust"][1][:, [3, 17]]).all()
+
+
+def test_thread_counts_give_identical_bits():
+    X, A, c, B, d = _network(12, 16, 5, seed=2)
+    X = np.tile(X, (4, 1))  # 20000 rows: several parallel chunks of 2048
+    one = S.folded_forward(X, A, c, B, d, threads=1, evaluator="rust")
+    for threads in (2, 4, None):
+        y = S.folded_forward(X, A, c, B, d, threads=threads, evaluator="rust")
+        assert np.array_equal(y.view(np.uint64), one.view(np.uint64)), threads
+
+
+def test_the_switch_picks_the_evaluator(monkeypatch):
+    calls = []
+    real = S.rust_evaluator()
+
+    def spy(*args, **kw):
+        calls.append(kw)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(S, "_rust_forward", spy)
+    m = S.load_model(MODEL)
+    X = np.array([[0.01, 0.3, 0.7], [0.02, 0.6, 0.4]])
+    fast = m.predict(X)
+    assert calls == [{"threads": None}]  # the default ("auto") takes Rust
+    monkeypatch.setattr(S, "DEFAULT_EVALUATOR", "numpy")
+    ref = m.predict(X)
+    assert len(calls) == 1  # forced to numpy: Rust not called
+    assert np.max(np.abs(fast - ref)) <= 1e-12
+    m.evaluator = "rust"  # the model's own setting wins over the module default
+    m.threads = 2
+    m.predict(X)
+    assert calls[-1] == {"threads": 2}
+    monkeypatch.setattr(S, "_rust_forward", None)  # an extension without folded_forward
+    m.evaluator = None
+    monkeypatch.setattr(S, "DEFAULT_EVALUATOR", "auto")
+    assert np.array_equal(m.predict(X), ref)  # auto falls back to numpy
+    m.evaluator = "rust"
+    with pytest.raises(RuntimeError, match="folded_forward"):
+        m.predict(X)
+    with pytest.raises(ValueError, match="evaluator"):
+        S.folded_forward(X, m._A, m._c, m._B, m._d, evaluator="fortran")
+
+
+@pytest.mark.parametrize(
+    "bad,arg",
+    [
+        ({"X": np.zeros((4, 2))}, "`X`"),
+        ({"X": np.zeros(3)}, "`X`"),
+        ({"c": np.zeros(7)}, "`c`"),
+        ({"B": np.zeros((7, 1))}, "`B`"),
+        ({"B": np.zeros(8)}, "`B`"),
+        ({"d": np.zeros(2)}, "`d`"),
+        ({"A": np.zeros((3, 8, 1))}, "`A`"),
+        ({"threads": 0}, "`threads`"),
+    ],
+)
+def test_binding_shape_errors_are_value_errors_naming_the_argument(bad, arg):
+    from gravelbed import _dem
+
+    kw = {
+        "X": np.zeros((4, 3)),
+        "A": np.zeros((3, 8)),
+        "c": np.zeros(8),
+        "B": np.zeros((8, 1)),
+        "d": np.zeros(1),
+    }
+    kw.update(bad)
+    with pytest.raises(ValueError, match=arg):
+        _dem.folded_forward(**kw)
+
+
+def test_fast_prediction_needs_neither_sklearn_nor_pandas():
+    code = (
+        "import sys, numpy as np\n"
+        "from gravelbed import surrogate as S\n"
+        f"m = S.load_model({str(MODEL)!r})\n"
+        "p = m.predict(np.array([[0.01, 0.3, 0.7], [0.02, 0.2, 0.8]]))\n"
+        "assert p.shape == (2,) and np.all((p > 0) & (p < 1))\n"
+        "assert S.rust_evaluator() is not None and 'gravelbed._dem' in sys.modules\n"
+        "bad = [k for k in sys.modules if k.split('.')[0] in ('sklearn', 'pandas', 'scipy')]\n"
+        "assert not bad, bad\n"
+        "print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "ok" in out.stdout, out.stderr
