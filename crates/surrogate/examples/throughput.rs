@@ -1,7 +1,8 @@
 //! Rows per second of the evaluator for the surrogate's network shapes, per kernel and thread
 //! count, wall-clock and per CPU-second of the process (the fair figure on a shared machine):
-//! `cargo run --release -p gravelbed-surrogate --example throughput [rows]` (Linux: the CPU time
-//! comes from `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`).
+//! `cargo run --release -p gravelbed-surrogate --example throughput [rows [threads,.. [name]]]`
+//! (rows default 1e6, threads 1,2; name: only networks whose name contains it). Linux: the CPU
+//! time comes from `clock_gettime(CLOCK_PROCESS_CPUTIME_ID)`.
 use gravelbed_surrogate::{FoldedNet, Kernel};
 use std::time::Instant;
 
@@ -52,6 +53,9 @@ fn main() {
         ("3 in, 8 hidden, K=5 members", 3, 8, 5, 5),
         ("v2-like 12 in, 16 hidden, K=5 mean", 12, 16, 5, 1),
     ] {
+        if std::env::args().nth(3).is_some_and(|f| !name.contains(&f)) {
+            continue;
+        }
         let f = net(p, hidden, k, m);
         let x: Vec<f64> = (0..n * p)
             .map(|i| ((i * 7919 % 1000) as f64) / 500.0 - 1.0)
