@@ -1,13 +1,19 @@
 """Benchmark of the porosity surrogate: prediction throughput and training time.
 
+    nice -n 5 python benchmarks/bench_surrogate.py --skip-training      # throughput only
     python benchmarks/bench_surrogate.py                         # toy datasets shaped like the paper's
     python benchmarks/bench_surrogate.py --datasets data/dataset-*.parquet   # the real Dataset-1..8
     python benchmarks/bench_surrogate.py --json results.json --rows 2000000
 
-1. Batch throughput of the numpy evaluator (float64) for the paper's network (3 or 10 inputs,
-   8 hidden units) as a single network and as an ensemble of K = 5, with and without input
-   validation, and scikit-learn's own ``predict`` (StandardScaler + MLPRegressor) on the same
-   rows in the same run: the ratio is reported.
+1. Batch throughput (float64 rows/s) in one run, on the same rows, of: the numpy reference
+   evaluator (``evaluator="numpy"``, one thread), the Rust evaluator of ``gravelbed._dem``
+   (crates/surrogate) on one thread and on all cores, both with and without the input checks,
+   and scikit-learn's own ``predict`` (StandardScaler + MLPRegressor, averaged over members);
+   with the ratios Rust / numpy and Rust / scikit-learn. Networks: the paper's single network
+   (3 or 10 inputs, 8 hidden units), the K = 5 ensemble of it, and a "v2-like" ensemble
+   (12 inputs, 16 hidden units, K = 5). Each figure is the best of ``--repeat`` runs, as a
+   wall-clock rate and as a rate per CPU-second of this process (all its threads): on a shared,
+   loaded machine the CPU-time rate is the fairer one; the load average is printed.
 2. Time to train all eight datasets (paper: about 4 h each), with the paper's single network and
    with the K = 5 ensemble used by ``gravelbed train``. Without ``--datasets`` the datasets are
    toy tables with the paper's sizes (500 z-planes, 800 x-planes; classifications 1 and 2).
@@ -29,19 +35,16 @@ import numpy as np
 from gravelbed import surrogate as S
 
 
-def _best_of(fn, repeat: int, clock=time.perf_counter) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = clock()
-        fn()
-        best = min(best, clock() - t0)
-    return best
-
-
 def _both(fn, repeat: int) -> tuple[float, float]:
-    """(best wall-clock seconds, best CPU seconds of this process) — on a shared, loaded machine
-    the CPU time is the fairer single-core figure; both are reported."""
-    return _best_of(fn, repeat), _best_of(fn, repeat, time.process_time)
+    """(best wall-clock seconds, best CPU seconds of this process, all threads) over ``repeat``
+    calls; both clocks are read around the same calls."""
+    wall = cpu = float("inf")
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall = min(wall, time.perf_counter() - w0)
+        cpu = min(cpu, time.process_time() - c0)
+    return wall, cpu
 
 
 def _rows_like(X: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
@@ -50,7 +53,23 @@ def _rows_like(X: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     return np.ascontiguousarray(X[rs.randint(0, X.shape[0], n)])
 
 
-def bench_throughput(rows: int, repeat: int) -> list[dict]:
+def _v2_like_table(n: int = 600, seed: int = 5):
+    """A training table with 12 inputs (location + 11 class fractions summing to 1) and the toy
+    porosity of the fine share (classes 1-5): only the network's shape matters here."""
+    import pandas as pd
+
+    rs = np.random.RandomState(seed)
+    F = rs.dirichlet(np.ones(11), n)
+    loc = rs.uniform(0.0, 0.05, n)
+    por = S.toy_porosity(F[:, :5].sum(axis=1), loc) + 0.002 * rs.randn(n)
+    feats = ["location"] + [f"f{i}" for i in range(1, 12)]
+    df = pd.DataFrame(np.column_stack([loc, F]), columns=feats)
+    df["porosity"] = por
+    return df, feats
+
+
+def _networks():
+    """(name, training table, features, hidden, K) of the benchmarked networks."""
     out = []
     for classification in (2, 1):
         df, _ = S.toy_dataset(classification, n_runs=8, planes=60, seed=1)
@@ -59,51 +78,55 @@ def bench_throughput(rows: int, repeat: int) -> list[dict]:
             if classification == 2
             else ["location"] + [f"f{i}" for i in range(1, 10)]
         )
-        X = _rows_like(df[feats].to_numpy(), rows)
         for K in (1, 5):
-            # no calibration hold-out: every resampled row then lies inside the training range
-            est = S.PorosityFNN(n_ensemble=K, max_iter=200, calibration_fraction=0.0).fit(
-                df[feats], df["porosity"]
-            )
-            m = est.portable()
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", S.OutOfTrainingRangeWarning)
+            out.append((f"paper, class. {classification}", df, feats, 8, K))
+    df, feats = _v2_like_table()
+    out.append(("v2-like", df, feats, 16, 5))
+    return out
 
-                def raw(m=m, X=X):
-                    return m.predict(X, validate=False, warn=False)
 
-                def checked(m=m, X=X):
-                    return m.predict(X)
+def bench_throughput(rows: int, repeat: int) -> list[dict]:
+    out = []
+    for name, df, feats, hidden, K in _networks():
+        X = _rows_like(df[feats].to_numpy(), rows)
+        # no calibration hold-out: every resampled row then lies inside the training range
+        est = S.PorosityFNN(hidden=hidden, n_ensemble=K, max_iter=200, calibration_fraction=0.0).fit(
+            df[feats], df["porosity"]
+        )
+        m = est.portable()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", S.OutOfTrainingRangeWarning)
 
-                def sk(est=est, X=X):
-                    Z = est.scaler_.transform(X)
-                    return (
-                        np.mean([net.predict(Z) for net in est.members_], axis=0) * est.y_scale_ + est.y_mean_
-                    )
+            def run(evaluator, threads, validate, m=m, X=X):
+                def call():
+                    m.evaluator, m.threads = evaluator, threads
+                    return m.predict(X, validate=validate, warn=validate)
 
-                w_raw, c_raw = _both(raw, repeat)
-                w_val, c_val = _both(checked, repeat)
-                m.threads = 2
-                w_thr, _ = _both(checked, repeat)
-                m.threads = 1
-                w_sk, c_sk = _both(sk, max(1, repeat // 2))
-            out.append(
-                {
-                    "inputs": len(feats),
-                    "hidden": 8,
-                    "ensemble": K,
-                    "rows": rows,
-                    "numpy_per_s": rows / w_raw,
-                    "numpy_per_cpu_s": rows / c_raw,
-                    "numpy_validated_per_s": rows / w_val,
-                    "numpy_validated_per_cpu_s": rows / c_val,
-                    "numpy_validated_2threads_per_s": rows / w_thr,
-                    "sklearn_per_s": rows / w_sk,
-                    "sklearn_per_cpu_s": rows / c_sk,
-                    "speedup_vs_sklearn_wall": w_sk / w_raw,
-                    "speedup_vs_sklearn_cpu": c_sk / c_raw,
-                }
-            )
+                return call
+
+            def sk(est=est, X=X):
+                Z = est.scaler_.transform(X)
+                return np.mean([net.predict(Z) for net in est.members_], axis=0) * est.y_scale_ + est.y_mean_
+
+            t = {
+                "numpy": _both(run("numpy", 1, False), repeat),
+                "numpy_checked": _both(run("numpy", 1, True), repeat),
+                "rust_1thread": _both(run("rust", 1, False), repeat),
+                "rust": _both(run("rust", None, False), repeat),
+                "rust_checked": _both(run("rust", None, True), repeat),
+                "sklearn": _both(sk, max(1, repeat // 2)),
+            }
+            m.evaluator, m.threads = "rust", None
+            diff = float(np.max(np.abs(m.predict(X, validate=False) - sk())))
+        r = {"network": name, "inputs": len(feats), "hidden": hidden, "ensemble": K, "rows": rows}
+        for k, (w, c) in t.items():
+            r[f"{k}_per_s"] = rows / w
+            r[f"{k}_per_cpu_s"] = rows / c
+        for k in ("numpy", "sklearn"):
+            r[f"rust_vs_{k}_wall"] = t[k][0] / t["rust"][0]
+            r[f"rust_vs_{k}_cpu"] = t[k][1] / t["rust"][1]
+        r["max_abs_diff_rust_vs_sklearn"] = diff
+        out.append(r)
     return out
 
 
@@ -151,6 +174,16 @@ def bench_training(paths: list[str] | None, ensembles=(1, 5)) -> list[dict]:
     return out
 
 
+def _kernel() -> str:
+    """The Rust evaluator's instruction set here, or why there is none."""
+    try:
+        from gravelbed import _dem
+
+        return _dem.folded_forward_kernel()
+    except (ImportError, AttributeError):
+        return "none (gravelbed._dem lacks folded_forward)"
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--rows", type=int, default=1_000_000)
@@ -160,25 +193,42 @@ def main(argv=None) -> dict:
     ap.add_argument("--json", help="write the results here")
     a = ap.parse_args(argv)
     paths = sorted({p for g in (a.datasets or []) for p in glob.glob(g)}) or None
+    load0 = os.getloadavg()
     res = {
         "machine": {
             "python": platform.python_version(),
             "processor": platform.processor(),
             "cpu_count": os.cpu_count(),
             "numpy": np.__version__,
+            "rust_kernel": _kernel(),
+            "nice": os.nice(0),
         },  # fmt: skip
         "throughput": bench_throughput(a.rows, a.repeat),
     }
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; rows/s wall (CPU-time)")
-    print(f"{'in':>3} {'K':>2} {'numpy':>22} {'numpy+checks':>22} {'2 threads':>10} {'sklearn':>22} ratio")
+    load1 = os.getloadavg()
+    res["machine"]["load_average_before_after"] = [load0, load1]
+    la = " ".join(f"{v:.1f}" for v in load0), " ".join(f"{v:.1f}" for v in load1)
+    print(
+        f"{a.rows:.0e} rows, best of {a.repeat}; load average (1, 5, 15 min) {la[0]} before, {la[1]} after, "
+        f"on {os.cpu_count()} cores; Rust kernel {res['machine']['rust_kernel']}, nice {os.nice(0)}"
+    )
+    print("rows/s wall-clock (per CPU-second of the process)")
+    cols = ("numpy", "numpy_checked", "rust_1thread", "rust", "rust_checked", "sklearn")
+    head = ("numpy", "numpy+checks", "Rust 1 thread", "Rust all cores", "Rust+checks", "sklearn")
+    print(
+        f"{'network':<16} {'in':>2} {'h':>2} {'K':>1} "
+        + " ".join(f"{h:>20}" for h in head)
+        + "  Rust/numpy  Rust/sklearn"
+    )
     for r in res["throughput"]:
+        cells = " ".join(f"{r[f'{k}_per_s']:>9.2e} ({r[f'{k}_per_cpu_s']:.2e})" for k in cols)
         print(
-            f"{r['inputs']:>3} {r['ensemble']:>2} {r['numpy_per_s']:>10.3e} ({r['numpy_per_cpu_s']:.3e}) "
-            f"{r['numpy_validated_per_s']:>10.3e} ({r['numpy_validated_per_cpu_s']:.3e}) "
-            f"{r['numpy_validated_2threads_per_s']:>10.3e} "
-            f"{r['sklearn_per_s']:>10.3e} ({r['sklearn_per_cpu_s']:.3e}) "
-            f"{r['speedup_vs_sklearn_wall']:>5.1f} ({r['speedup_vs_sklearn_cpu']:.1f})"
+            f"{r['network']:<16} {r['inputs']:>2} {r['hidden']:>2} {r['ensemble']:>1} {cells}"
+            f"  {r['rust_vs_numpy_wall']:4.1f} ({r['rust_vs_numpy_cpu']:.1f})"
+            f"  {r['rust_vs_sklearn_wall']:5.1f} ({r['rust_vs_sklearn_cpu']:.1f})"
         )
+    worst = max(r["max_abs_diff_rust_vs_sklearn"] for r in res["throughput"])
+    print(f"max |Rust - scikit-learn| over all rows and networks: {worst:.1e}")
     if not a.skip_training:
         res["training"] = bench_training(paths)
         for t in res["training"]:
