@@ -144,6 +144,8 @@ def _md_table(rows: list[dict[str, Any]], cols: list[str]) -> list[str]:
             v = r.get(c)
             if v is None or (isinstance(v, float) and not math.isfinite(v)):
                 cells.append("—")
+            elif isinstance(v, float) and c == "n":
+                cells.append(f"{v:.0f}")  # a count (a float only where the column also holds a gap)
             elif isinstance(v, float):
                 cells.append(f"{v:.4f}")
             else:

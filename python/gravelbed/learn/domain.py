@@ -4,7 +4,7 @@ model was trained on? (numpy only: it runs on every prediction.)
 Two tests, both on the model inputs standardised by the training mean and standard deviation:
 
 * **range** — every input inside [min, max] of the training rows (the paper: the network "is strictly
-  applied for the same variable range");
+  applied for the same variable range"), mass fractions allowed 0.01 past it (``slack``);
 * **distance** — the Euclidean distance to the nearest training row is at most ``threshold``, the
   ``quantile`` (default 0.95) of the same distance measured for each training row to the rows of *other*
   grain size distributions (its own replicate seeds excluded). A point inside the range box can still sit
@@ -51,8 +51,13 @@ class ApplicabilityDomain:
     quantile: float
 
     @classmethod
-    def fit(cls, X: np.ndarray, groups: np.ndarray, quantile: float = 0.95) -> ApplicabilityDomain:
-        """Domain of training rows X (n, p); ``groups`` names the GSD of each row (replicates share it)."""
+    def fit(
+        cls, X: np.ndarray, groups: np.ndarray, quantile: float = 0.95, slack: np.ndarray | None = None
+    ) -> ApplicabilityDomain:
+        """Domain of training rows X (n, p); ``groups`` names the GSD of each row (replicates share it).
+        ``slack`` (p,): how far (input units) an input may pass its training range before the range test
+        fails — the sample-level model gives mass fractions 0.01 (a 1 % tail of mass in a class no
+        training GSD filled is not an extrapolation; the distance test still sees it), other inputs 0."""
         X = np.asarray(X, dtype=np.float64)
         groups = np.asarray(groups)
         mean = X.mean(axis=0)
@@ -63,7 +68,9 @@ class ApplicabilityDomain:
         for i in range(len(Z)):
             other = groups != groups[i]
             d[i] = np.sqrt(((Z[other] - Z[i]) ** 2).sum(axis=1).min()) if other.any() else 0.0
-        return cls(X.min(axis=0), X.max(axis=0), mean, scale, Z, float(np.quantile(d, quantile)), quantile)
+        sl = np.zeros(X.shape[1]) if slack is None else np.asarray(slack, dtype=np.float64)
+        lo, hi = X.min(axis=0) - sl, X.max(axis=0) + sl
+        return cls(lo, hi, mean, scale, Z, float(np.quantile(d, quantile)), quantile)
 
     def check(self, M: np.ndarray) -> dict[str, np.ndarray]:
         """Per row of raw inputs M (n, p): ``in_range``, ``distance`` (to the nearest training row,

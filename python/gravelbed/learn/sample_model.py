@@ -37,6 +37,8 @@ __all__ = ["SamplePorosityRegressor", "conformal_multiplier", "grouped_folds"]
 
 #: at least this many GSDs per fold of a grouped split
 _MIN_GROUPS = 2
+#: mass fraction by which a class fraction may pass its training range before the range test flags it
+FRACTION_SLACK = 0.01
 
 
 def grouped_folds(groups: np.ndarray, n_splits: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -173,7 +175,8 @@ class SamplePorosityRegressor:
         fit, xm, xs, ym, ys = self._fit_core(X, y, self.random_state)
         self.fitted_ = fit
         self.x_mean_, self.x_scale_, self.y_mean_, self.y_scale_ = xm, xs, ym, ys
-        self.domain_ = ApplicabilityDomain.fit(X, groups)
+        slack = np.array([FRACTION_SLACK if f.startswith("frac_psi") else 0.0 for f in self.features])
+        self.domain_ = ApplicabilityDomain.fit(X, groups, slack=slack)
         self.train_min_, self.train_max_ = X.min(axis=0), X.max(axis=0)
         self.n_rows_, self.n_groups_ = len(X), int(len(np.unique(groups)))
         self.interval_ = None
@@ -246,7 +249,8 @@ class SamplePorosityRegressor:
                 }
                 for k in range(len(f.seeds))
             ],  # fmt: skip
-            "training_range": {"min": self.train_min_.tolist(), "max": self.train_max_.tolist()},
+            # the range the domain accepts (mass fractions with their slack); the observed one is in the card
+            "training_range": {"min": self.domain_.lo.tolist(), "max": self.domain_.hi.tolist()},
             "domain": self.domain_.to_doc(),
             "training": {
                 **self.get_params(),
