@@ -234,6 +234,25 @@ def test_failed_packing_recorded_others_finish_budget_recorded_rerun_runs_nothin
     cols = ["packing_id", "status", "porosity", "fingerprint"]
     pd.testing.assert_frame_equal(pd.read_parquet(fresh.table)[cols], pd.read_parquet(res.table)[cols])
     assert len(pd.read_parquet(fresh.profiles)) == len(prof)
+    # --collect: the tables from the store alone, no DEM (native.run still refuses); the budget is decided
+    # again; a packing the store lacks is pending
+    collected = run_campaign(
+        loaded, tmp_path / "collected", executor="inline", log=lambda m: None, store=store, collect_only=True
+    )
+    pd.testing.assert_frame_equal(pd.read_parquet(collected.table)[cols], pd.read_parquet(res.table)[cols])
+    assert len(pd.read_parquet(collected.profiles)) == len(prof)
+    bare = run_campaign(
+        loaded,
+        tmp_path / "bare",
+        executor="inline",
+        log=lambda m: None,
+        store=tmp_path / "none",
+        collect_only=True,
+    )
+    assert pd.read_parquet(bare.table)["status"].value_counts().to_dict() == {
+        "pending": 3,
+        "out_of_budget": 1,
+    }
     # a different design into the same folder is refused before anything is touched
     other = _design(tmp_path, SMALL.replace("seed = 3", "seed = 4"), "e.toml")
     with pytest.raises(ValueError, match="different design"):
@@ -381,3 +400,31 @@ def test_order_cheapest_runs_the_fewest_grains_first(tmp_path, monkeypatch):
     )
     with pytest.raises(ValueError, match="order"):
         run_campaign(loaded, tmp_path / "d", executor="inline", log=lambda m: None, order="random")
+
+
+def test_a_second_campaign_into_the_same_folder_is_refused_while_the_first_runs(tmp_path):
+    """Two runs at once into one folder would run the same packings twice and race on their folders: the
+    second is refused at once (one line, exit 2 in the CLI), naming the holder; nothing of the first is
+    touched."""
+    import subprocess
+    import sys
+
+    from gravelbed.io.lock import OutputLockedError
+
+    loaded = _design(tmp_path)
+    out = tmp_path / "camp"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom gravelbed.io.lock import output_lock\n"
+         f"with output_lock({str(out)!r}):\n    print('held', flush=True)\n    time.sleep(60)"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(OutputLockedError, match="another gravelbed run"):
+            run_campaign(loaded, out, executor="inline", log=lambda m: None)
+        assert not (out / "points.parquet").exists()
+        r = CliRunner().invoke(app, ["campaign", str(loaded.path), "-o", str(out), "--collect"])
+        assert r.exit_code == 2 and "another gravelbed run" in r.output
+    finally:
+        holder.kill()
+        holder.wait()

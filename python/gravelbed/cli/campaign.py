@@ -25,6 +25,14 @@ def campaign(
         bool, typer.Option("--retry-failed", help="rerun packings recorded as failed or timeout")
     ] = False,
     plan: Annotated[bool, typer.Option("--plan", help="write the points table only, run nothing")] = False,
+    collect: Annotated[
+        bool,
+        typer.Option(
+            "--collect",
+            help="run no DEM: write the campaign tables from the results in OUTDIR and --store "
+            "(packings with neither: pending)",
+        ),
+    ] = False,
     order: Annotated[
         str,
         typer.Option(
@@ -52,6 +60,8 @@ def campaign(
         from ..workflows.campaign import load_design, run_campaign, summarize
         from ..workflows.campaign.runner import budget_corner, plan_only
 
+        if plan and collect:
+            raise ValueError("--plan and --collect: give one (--plan writes the points only)")
         loaded = load_design(design)
         if plan:
             pts = plan_only(loaded, outdir)
@@ -79,6 +89,7 @@ def campaign(
                 scheduler=scheduler,
                 retry_failed=retry_failed,
                 order=order,
+                collect_only=collect,
                 progress=prog,
                 log=lambda m: out_console.print(m, highlight=False),
             )

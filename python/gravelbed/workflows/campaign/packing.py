@@ -45,6 +45,7 @@ __all__ = [
     "build_scenario",
     "estimate_grains",
     "run_packing",
+    "result_from_store",
     "measure",
     "PSI_EDGES",
     "dimensionless_groups",
@@ -339,7 +340,7 @@ def _copy(src: Path, dst: Path) -> None:
     atomic_write(dst, lambda tmp: Path(tmp).write_bytes(data))
 
 
-def _from_store(task: PackingTask) -> dict | None:
+def result_from_store(task: PackingTask) -> dict | None:
     """The stored result of this fingerprint (copied into the packing's folder with its profile), if the
     store holds a final one."""
     if not task.store:
@@ -382,7 +383,7 @@ def run_packing(task: PackingTask, retry_failed: bool = False) -> dict:
     folder = Path(task.folder)
     old = read_result(folder)
     if old is None or old.get("fingerprint") != task.fingerprint:
-        old = _from_store(task) or old
+        old = result_from_store(task) or old
     # out_of_budget is decided again on every invocation (the budget may have been raised)
     if old is not None and old.get("fingerprint") == task.fingerprint and old.get("status") in FINAL:
         if old["status"] != "out_of_budget" and not (retry_failed and old["status"] in ("failed", "timeout")):

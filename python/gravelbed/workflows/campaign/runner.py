@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from ...io.atomic import atomic_write_text
+from ...io.lock import output_lock
 from .design import LoadedDesign, Point, design_from_text, design_json, draw_points, packing_seed
 from .packing import (
     PROFILE,
@@ -36,6 +37,7 @@ from .packing import (
     dimensionless_groups,
     estimate_grains,
     read_result,
+    result_from_store,
     run_packing,
 )
 
@@ -230,6 +232,7 @@ def run_campaign(
     log: Callable[[str], None] = print,
     store: str | Path | None = None,
     order: str = "design",
+    collect_only: bool = False,
 ) -> CampaignResult:
     """Run every packing of the design into ``outdir`` (resumable) and write the campaign tables.
 
@@ -240,7 +243,12 @@ def run_campaign(
     (result and profile of each packing, no snapshots), consulted before a packing runs and filled when it
     ends; committed with the design (``data/campaign/``), it carries a campaign across sessions and
     machines. ``order``: ``"design"`` (points in design order) or ``"cheapest"`` (fewest estimated grains
-    first, ties in design order), so that a campaign stopped early still spans every family."""
+    first, ties in design order), so that a campaign stopped early still spans every family.
+    ``collect_only``: run no DEM; write the tables from the results already in ``outdir`` and in ``store``
+    (a packing with neither is ``pending``): the shipped table is rebuilt this way from the committed store
+    while a campaign still runs elsewhere. One run at a time per ``outdir``
+    (:func:`gravelbed.io.lock.output_lock`; a second is refused with
+    :class:`~gravelbed.io.lock.OutputLockedError`)."""
     out = Path(outdir)
     if executor is None:
         executor = "dask" if scheduler is not None else "local"
@@ -255,6 +263,13 @@ def run_campaign(
     if executor == "local" and jobs * threads > _cores():
         raise ValueError(f"--jobs {jobs} × --threads {threads} exceeds the {_cores()} cores of this machine")
     tasks, points = plan_campaign(loaded, out, threads, store)
+    with output_lock(out):
+        return _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log,
+                           order, collect_only)  # fmt: skip
+
+
+def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log, order,
+                collect_only) -> CampaignResult:  # fmt: skip
     _prepare_outdir(loaded, out, points)
     n_in = int(points["in_budget"].sum())
     log(
@@ -290,7 +305,14 @@ def run_campaign(
     if order == "cheapest":
         todo.sort(key=lambda t: t.n_estimated)  # stable: ties keep the design order
     try:
-        if executor == "inline":
+        if collect_only:  # no DEM: the budget verdict (decided before any DEM) and the stored results
+            budget = loaded.design.budget.max_grains
+            for t in todo:
+                if t.n_estimated > budget:
+                    record(run_packing(t))
+                elif (row := result_from_store(t) or read_result(t.folder)) is not None:
+                    record(row | {"skipped": True})
+        elif executor == "inline":
             for t in todo:
                 status.running = 1
                 record(run_packing(t, retry_failed))
