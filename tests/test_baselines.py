@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gravelbed import baselines as B
 from gravelbed import predictors as P
 from gravelbed import surrogate as S
+from gravelbed.learn import baselines as B
 
 pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.surrogate.OutOfTrainingRangeWarning")
 

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import codegen
 from gravelbed import surrogate as S
 from gravelbed.cli import app
+from gravelbed.coupling.codegen import fortran as codegen
 
 GFORTRAN = shutil.which("gfortran")
 GCC = shutil.which("gcc")

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed import datasets as ds
 from gravelbed import sections as se
 from gravelbed import synthetic as sy
+from gravelbed.learn import datasets as ds
 
 BOX = ((0, 0, 0), (0.03, 0.03, 0.025))
 

@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gravelbed import codegen
 from gravelbed import surrogate as S
 from gravelbed.cli import app
+from gravelbed.coupling.codegen import fortran as codegen
 from gravelbed.learn.schema import ModelFileError
 
 GCC = shutil.which("gcc")

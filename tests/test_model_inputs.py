@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import model_inputs as MI
+from gravelbed import coupling as MI
 from gravelbed import predictors as P
 from gravelbed.cli import app
 

@@ -271,8 +271,8 @@ def full_dir(tmp_path):
 
 
 def test_full_disk_every_writer_clean_error_nothing_left(full_dir):
-    from gravelbed import codegen
     from gravelbed import surrogate as S
+    from gravelbed.coupling.codegen import fortran as codegen
     from gravelbed.engines.native import DriverState, write_checkpoint
 
     big = _snap(3000)

@@ -68,7 +68,7 @@ def test_cli_plot(profs, tmp_path):
 
 
 def test_gsd_of_dataset_tables(profs, tmp_path):
-    from gravelbed import datasets
+    from gravelbed.learn import datasets
 
     z, _ = profs
     for c in (1, 2):

@@ -18,8 +18,8 @@ from typer.testing import CliRunner
 
 from gravelbed import predictors as P
 from gravelbed.cli import app
-from gravelbed.porosity import predict_samples, sample_results
 from gravelbed.samples import read_samples
+from gravelbed.workflows.sample_porosity import predict_samples, sample_results
 
 DATA = Path(__file__).parent / "data" / "samples"
 runner = CliRunner()
@@ -201,7 +201,7 @@ def test_model_without_interval_and_clipped_prediction_is_flagged():
 
 def test_flags_do_not_flip_on_rounding():
     """σφ 1.9995 and 2.004 both show as 2.00 against Wooster-σφ's bound 2: neither is flagged; 2.02 is."""
-    from gravelbed.porosity import VALIDITY_REL_TOL, outside_validity
+    from gravelbed.workflows.sample_porosity import VALIDITY_REL_TOL, outside_validity
 
     assert VALIDITY_REL_TOL == 5e-3
     for sphi, flagged in ((1.9995, False), (2.004, False), (2.02, True)):
@@ -278,7 +278,7 @@ def test_frings_shows_both_readings_of_p_each_flagged_ambiguous(tmp_path):
 
 
 def test_every_formula_result_outside_the_plausible_range_is_flagged():
-    from gravelbed.porosity import PHYSICAL_RANGE, VALIDITY_REL_TOL
+    from gravelbed.workflows.sample_porosity import PHYSICAL_RANGE, VALIDITY_REL_TOL
 
     with pytest.warns(UserWarning):
         samples = read_samples(DATA / "sieve_wide.csv")
@@ -347,8 +347,8 @@ def test_console_says_the_surrogate_interval_is_in_packing(tmp_path, model_file)
 def test_every_default_location_comes_from_surrogate_default_location(tmp_path, model_file, monkeypatch):
     """Moving the one default (here to the lower end of the training range) moves it in the porosity and
     predict commands, the Python API and the Fortran/C export alike."""
-    from gravelbed import codegen
     from gravelbed import surrogate as S
+    from gravelbed.coupling.codegen import fortran as codegen
 
     path = model_file[0]
     m = S.load_model(path)

@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
-from gravelbed.porosity import read_and_predict
 from gravelbed.workflows.report import build_report
+from gravelbed.workflows.sample_porosity import read_and_predict
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "samples"
 runner = CliRunner()

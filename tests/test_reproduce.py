@@ -8,11 +8,11 @@ import shutil
 import numpy as np
 import pytest
 
-from gravelbed import reproduce as R
 from gravelbed.metrics import scores
 from gravelbed.scenario import Scenario
 from gravelbed.sections import read_parquet
 from gravelbed.snapshot import Snapshot
+from gravelbed.workflows import reproduce as R
 
 dem = pytest.importorskip("gravelbed._dem")
 if not hasattr(dem, "Simulation"):

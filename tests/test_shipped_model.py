@@ -26,8 +26,8 @@ from typer.testing import CliRunner
 import gravelbed
 from gravelbed.cli import app
 from gravelbed.grainsize import GrainSizeSample
-from gravelbed.porosity import SHIPPED, predict_samples, sample_results
 from gravelbed.surrogate import HELD_OUT_GSDS, load_shipped_model, model_scope, shipped_model_path
+from gravelbed.workflows.sample_porosity import SHIPPED, predict_samples, sample_results
 
 ROOT = Path(__file__).resolve().parents[1]
 SIEVES = ROOT / "examples" / "samples" / "sieve_example.csv"
@@ -215,7 +215,7 @@ def test_predict_porosity_fills_the_factors_of_a_feature_mapping():
 
 
 def test_model_input_default_is_the_shipped_surrogate_with_its_domain_in_the_header(tmp_path):
-    from gravelbed import model_inputs as MI
+    from gravelbed import coupling as MI
 
     bed, por, written = MI.write_model_input(LAYERS, "gaia", tmp_path / "bed.cas")
     with warnings.catch_warnings():

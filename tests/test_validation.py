@@ -16,11 +16,11 @@ import pandas as pd
 import pytest
 
 from gravelbed import metrics
-from gravelbed import validation as V
 from gravelbed.engines import native
 from gravelbed.scenario import load_scenario
 from gravelbed.synthetic import binary_packing, lattice_packing, layered_bed
-from gravelbed.validation_cases import mcgeary_fractions, mcgeary_scenario
+from gravelbed.workflows.validation import report as V
+from gravelbed.workflows.validation.mcgeary import mcgeary_fractions, mcgeary_scenario
 
 SC_POROSITY = 1.0 - math.pi / 6.0  # simple cubic lattice of touching spheres
 
@@ -117,7 +117,7 @@ def test_mcgeary_mixtures_and_their_fine_fraction():
 
 def test_mcgeary_vibration_protocols():
     """``paper``: 1 mm / 0.06 s = 1.12 g; ``mcgeary``: 250 Hz at 7.5 g (middle of McGeary's 5-10 g)."""
-    from gravelbed.validation_cases import MCGEARY_PROTOCOLS
+    from gravelbed.workflows.validation.mcgeary import MCGEARY_PROTOCOLS
 
     def g_peak(p):
         return p["amplitude"] * (2 * math.pi / p["period"]) ** 2 / 9.81

@@ -9,7 +9,7 @@ The package imports nothing heavy at start-up; these are loaded on first use:
   ``gravelbed.predict_samples(samples)`` (or ``porosity_table``): every porosity formula (and the
   surrogate with ``model=``) as a pandas DataFrame, one row per sample × method, with flags and the
   recommended value
-  (:mod:`gravelbed.porosity`);
+  (:mod:`gravelbed.workflows.sample_porosity`);
 * ``gravelbed.read_samples(path)`` / ``gravelbed.GrainSizeSample``: users' sample files and samples.
 """
 
@@ -19,11 +19,11 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "predict_porosity": "gravelbed.surrogate",
-    "porosity_from_sieve": "gravelbed.porosity",
-    "porosity_from_percentiles": "gravelbed.porosity",
-    "porosity_from_files": "gravelbed.porosity",
-    "porosity_table": "gravelbed.porosity",
-    "predict_samples": "gravelbed.porosity",
+    "porosity_from_sieve": "gravelbed.workflows.sample_porosity",
+    "porosity_from_percentiles": "gravelbed.workflows.sample_porosity",
+    "porosity_from_files": "gravelbed.workflows.sample_porosity",
+    "porosity_table": "gravelbed.workflows.sample_porosity",
+    "predict_samples": "gravelbed.workflows.sample_porosity",
     "read_samples": "gravelbed.samples",
     "GrainSizeSample": "gravelbed.grainsize",
 }

@@ -1221,7 +1221,7 @@ def _holdout(n: int, frac: float, groups, rs: np.random.RandomState) -> np.ndarr
 def read_dataset(path: str | os.PathLike):
     """(DataFrame, meta) of a dataset Parquet file (via ``gravelbed.datasets.load_dataset``)."""
     try:
-        from gravelbed.datasets import load_dataset
+        from .learn.datasets import load_dataset
     except ImportError:  # datasets.py not there yet: read the contract's layout directly
         import pandas as pd
         import pyarrow.parquet as pq
@@ -1268,7 +1268,7 @@ def split_indices(df, split: str = "paper", seed: int = 0, test_fraction: float 
                 "(build it from several: gravelbed dataset --bridging A --bridging B ...)"
             )
         try:  # the same by-packing split as gravelbed.datasets.combine
-            from gravelbed.datasets import split_by_run
+            from .learn.datasets import split_by_run
         except ImportError:
             split_by_run = None
         if split_by_run is not None:

@@ -44,7 +44,7 @@ def model_input_cmd(
 ) -> None:
     """Write a model's bed-layer input (GAIA, Delft3D, SCHISM, MUSTANG, HEC-RAS) with gravelbed
     porosities."""
-    from ..model_inputs import write_model_input
+    from ..coupling import write_model_input
 
     def go():
         bed, por, written = write_model_input(

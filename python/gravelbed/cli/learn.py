@@ -218,7 +218,7 @@ def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | N
     )
     _print_skill(sk)
     if figure is not None:
-        from ..plots import plot_campaign_skill, save_figure
+        from ..plots.profiles import plot_campaign_skill, save_figure
 
         scheme = "gsd" if by == "gsd" else "family"
         fig = plot_campaign_skill(
@@ -359,8 +359,8 @@ def _predict_sample(m, model, sample, percentiles, layout, friction, protocol, f
     ``--percentiles``, with its interval and its training-domain test."""
     import warnings
 
-    from ..porosity import parse_percentiles, surrogate_rows
     from ..surrogate import model_scope
+    from ..workflows.sample_porosity import parse_percentiles, surrogate_rows
 
     wrong = [o for o, v in (("--fractions", fractions), ("--location", location)) if v is not None]
     name = model.name if model is not None else "the shipped model"
@@ -413,8 +413,8 @@ def _predict_plane(m, fractions, location, level):
     """``predict`` with a per-plane model: one composition in the model's classes (+ location)."""
     import warnings
 
-    from ..porosity import _model_class_edges
     from ..surrogate import default_location, model_scope
+    from ..workflows.sample_porosity import _model_class_edges
 
     edges = _model_class_edges(m, required=False)  # None: the file records no classes (labels by name)
     names = list(m.fraction_features)
@@ -476,7 +476,7 @@ def baselines_cmd(
     """Score the FNN, empirical predictors and packing models on the same test rows."""
     import numpy as np
 
-    from ..baselines import run_baselines
+    from ..learn.baselines import run_baselines
 
     if not (cpm_k > 0):
         raise ValueError(f"--cpm-k must be > 0, got {cpm_k}")

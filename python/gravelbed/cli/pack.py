@@ -79,7 +79,7 @@ def pack(
 
 def porosity_with_margins(snap) -> tuple[float | None, str, str]:
     """(interior porosity, margin used, why not): margins 2, 1, ½ largest diameters, the first that fits."""
-    from ..demo import measure_porosity
+    from ..workflows.demo import measure_porosity
 
     if len(snap) == 0:
         return None, "", "no grains"
@@ -129,8 +129,8 @@ def demo(
     """Pack a small poured gravel bed in water, print its porosity and draw it (about 30 s on 2 cores)."""
 
     def go():
-        from ..demo import run_demo
         from ..progress import NullProgress
+        from ..workflows.demo import run_demo
         from .progress import RichProgress
 
         run_demo(

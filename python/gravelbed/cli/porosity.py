@@ -71,7 +71,7 @@ def _short(method: str) -> str:
 
 
 def _cell(p: dict[str, Any]) -> str:
-    from ..porosity import flag_marks
+    from ..workflows.sample_porosity import flag_marks
 
     c = f"{p['porosity']:.3f}"
     if p["lower"] is not None:
@@ -93,7 +93,7 @@ def _wide_width(results) -> int:
 def render_console(results: list[dict[str, Any]], console, title: str = "") -> None:
     """Print the results readable at the console's width: one wide table (a row per sample) when it
     fits, else one block per sample (methods down the page). No cell or name is cut: cells fold."""
-    from ..porosity import FLAG_LEGEND
+    from ..workflows.sample_porosity import FLAG_LEGEND
 
     if _wide_width(results) <= console.width:
         t = Table(title=title or None)
@@ -121,7 +121,7 @@ def render_console(results: list[dict[str, Any]], console, title: str = "") -> N
 
 
 def _render_sample(r: dict[str, Any], console) -> None:
-    from ..porosity import flag_marks
+    from ..workflows.sample_porosity import flag_marks
 
     st, sm = r["statistics"], r["summary"]
     head = (
@@ -254,9 +254,9 @@ def porosity_cmd(
     training-domain flag), a recommended value with its basis, flags, and the hydraulic conductivity."""
 
     def go():
-        from ..porosity import check_output, read_and_predict, write_results
         from ..predictors import FRINGS_P_READINGS_MM
         from ..samples import expand_paths
+        from ..workflows.sample_porosity import check_output, read_and_predict, write_results
 
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 

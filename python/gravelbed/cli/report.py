@@ -62,9 +62,9 @@ def report_cmd(
     """One self-contained HTML page: curves, statistics, porosity with spread and flags, conductivity."""
 
     def go():
-        from ..porosity import read_and_predict
         from ..samples import expand_paths
         from ..workflows.report import build_report, write_report
+        from ..workflows.sample_porosity import read_and_predict
 
         if output.suffix.lower() not in (".html", ".htm"):
             raise ValueError(f"{output}: the report is an HTML page: name it .html")

@@ -52,7 +52,7 @@ def reproduce_cmd(
     """Pack, infiltrate, cut, build Dataset-1…8, train 8 FNNs, write Tables 5/6 and Figs 9, 11, 12."""
 
     def go():
-        from ..reproduce import SCALES, make_settings, reproduce, scenario_files
+        from ..workflows.reproduce import SCALES, make_settings, reproduce, scenario_files
         from .progress import RichProgress
 
         files = scenario_files(scale, examples)

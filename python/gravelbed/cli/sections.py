@@ -89,7 +89,7 @@ def dataset_cmd(
     Several packings per regime (``--bridging A --bridging B``) go into the same tables, each row with the
     run_id of its packing, so that ``gravelbed train --split packing`` can hold whole packings out."""
     from .. import sections
-    from ..datasets import build_datasets
+    from ..learn.datasets import build_datasets
 
     try:
         b = [sections.load_snapshot(f) for f in bridging]
@@ -118,7 +118,7 @@ def profile_cmd(
     pdf: Annotated[bool, typer.Option("--pdf", help="also write a PDF")] = False,
 ):
     """Porosity and fine fraction against depth or x."""
-    from ..plots import plot_profile, read_table, save_figure
+    from ..plots.profiles import plot_profile, read_table, save_figure
 
     try:
         dfs = [(p.stem if len(profiles) > 1 else "", read_table(p)) for p in profiles]
@@ -142,7 +142,7 @@ def gsd_cmd(
     pdf: Annotated[bool, typer.Option("--pdf", help="also write a PDF")] = False,
 ):
     """Cumulative grain-size curves at chosen planes (Figure 10a/d)."""
-    from ..plots import plot_gsd_curves, read_table, save_figure
+    from ..plots.profiles import plot_gsd_curves, read_table, save_figure
 
     try:
         df = read_table(profile)

@@ -53,8 +53,8 @@ def validate_cmd(
     from .progress import RichProgress
 
     def go():
-        from ..validation import _fmt, validate
-        from ..validation_cases import MCGEARY_PROTOCOLS, mcgeary_fractions
+        from ..workflows.validation.mcgeary import MCGEARY_PROTOCOLS, mcgeary_fractions
+        from ..workflows.validation.report import _fmt, validate
 
         if not (friction >= 0):
             raise ValueError(f"--friction: {friction} must be >= 0")

@@ -147,9 +147,9 @@ def formula_table(data: CampaignData, design: Any) -> Any:
 
     import pandas as pd
 
-    from ..porosity import sample_results
     from ..workflows.campaign.design import draw_points
     from ..workflows.campaign.shapes import design_sample, point_gsd
+    from ..workflows.sample_porosity import sample_results
 
     points = {p.point_id: p for p in draw_points(design)}
     out = []

@@ -137,7 +137,7 @@ def porosity_figure(result: dict[str, Any]) -> str:
     """Base64 PNG: every method's porosity as a dot (filled: valid; open red: flagged), the range of the
     valid ones shaded, the recommended value as a line, the surrogate with its interval, and the plausible
     range's outside greyed."""
-    from gravelbed.porosity import PHYSICAL_RANGE
+    from .sample_porosity import PHYSICAL_RANGE
 
     plt = _plt()
     preds = result["predictions"]

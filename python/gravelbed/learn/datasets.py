@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from gravelbed import sections
-from gravelbed.io.atomic import atomic_write_text
+from .. import sections
+from ..io.atomic import atomic_write_text
 
 __all__ = [
     "C1_EDGES_MM",

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from gravelbed import predictors as P
-from gravelbed.metrics import scores
-from gravelbed.surrogate import (
+from .. import predictors as P
+from ..metrics import scores
+from ..surrogate import (
     PAPER_CLASS_EDGES_MM,
     OutOfTrainingRangeWarning,
     PorosityFNN,
@@ -140,7 +140,7 @@ def compare(
         m = load_model(model)
         fnn_label = "FNN (saved model)"
         sha = (m.doc.get("dataset") or {}).get("sha256")
-        from gravelbed.io.hashing import file_sha256
+        from ..io.hashing import file_sha256
 
         same = sha == file_sha256(dataset)
         notes[fnn_label] = {"model": str(model), "trained_on_this_dataset": same}
@@ -207,7 +207,7 @@ def parity_plot(preds: dict[str, np.ndarray], measured: np.ndarray, path: str | 
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    from gravelbed.io.atomic import atomic_write
+    from ..io.atomic import atomic_write
 
     try:
         atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
@@ -248,7 +248,7 @@ def run_baselines(
             preds, y, outdir / f"parity_{Path(ds).stem}.png", title=f"{Path(ds).stem} — {split} split"
         )
     table = pd.DataFrame(all_rows)
-    from gravelbed.io.atomic import atomic_write_text
+    from ..io.atomic import atomic_write_text
 
     atomic_write_text(outdir / "baselines.csv", table.to_csv(index=False))
     atomic_write_text(outdir / "baselines.md", _markdown(all_rows))

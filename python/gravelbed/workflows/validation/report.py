@@ -45,8 +45,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .io.atomic import atomic_write, atomic_write_text
-from .metrics import scores
+from ...io.atomic import atomic_write, atomic_write_text
+from ...metrics import scores
+from .._examples import examples_dir
 
 __all__ = [
     "CASES",
@@ -159,7 +160,7 @@ def _snapshot_fingerprint(path: Path) -> str | None:
     """Scenario fingerprint of a native-engine snapshot, from its provenance (None when not computable)."""
     import h5py
 
-    from .scenario import Scenario
+    from ...scenario import Scenario
 
     try:
         with h5py.File(path, "r") as f:
@@ -192,8 +193,8 @@ def find_snapshot(scenario, search: Iterable[str | Path]) -> Path | None:
 def run_or_reuse(scenario, outdir: Path, search: Sequence[str | Path] = (), progress=None, log=print):
     """(snapshot, path, reused): the snapshot of ``scenario`` found in ``outdir`` or ``search``, else a
     fresh native run into ``outdir`` (resumed when ``outdir`` holds a checkpoint of the same scenario)."""
-    from .engines import native
-    from .snapshot import Snapshot
+    from ...engines import native
+    from ...snapshot import Snapshot
 
     found = find_snapshot(scenario, [outdir, *search])
     if found is not None:
@@ -324,7 +325,7 @@ def _provenance_md(ref: Reference) -> str:
 
 
 def _mcgeary_measures(snap, d_coarse: float) -> dict[str, float]:
-    from .sections import bulk_porosity
+    from ...sections import bulk_porosity
 
     interior = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=d_coarse)
     to_surface = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=0.0)
@@ -357,7 +358,7 @@ def validate_mcgeary(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Case-1: run (or reuse) the mixtures, measure their porosity, score against McGeary's values."""
-    from .validation_cases import (
+    from .mcgeary import (
         MCGEARY_COARSE_D,
         MCGEARY_FINE_D,
         MCGEARY_PROTOCOLS,
@@ -502,8 +503,8 @@ def validate_navaratnam(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Case-2: run (or reuse) the small flume window; bulk porosity against Run 1, profile reported."""
-    from .scenario import load_scenario
-    from .sections import bulk_porosity, slab_profile
+    from ...scenario import load_scenario
+    from ...sections import bulk_porosity, slab_profile
 
     ref = load_reference("navaratnam", reference_directory)
     table = ref.require_table()
@@ -580,7 +581,7 @@ def validate_navaratnam(
 
 
 def _gibson_profile(snap, slabs: int = 10) -> pd.DataFrame:
-    from .sections import slab_profile
+    from ...sections import slab_profile
 
     prof = slab_profile(snap, slabs=slabs, fines_mm=FINES_MM)
     z_s = prof.attrs["gravelbed"]["geometry"]["z_surface"]
@@ -616,7 +617,7 @@ def validate_gibson(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Cases 3 and 4: fine-fraction profiles of the bridging and percolation runs (run or reused)."""
-    from .scenario import load_scenario
+    from ...scenario import load_scenario
 
     ref = load_reference("gibson", reference_directory)
     pdem = ref.meta.get("paper_dem", {})
@@ -699,8 +700,7 @@ def validate_gibson(
 
 def default_examples() -> Path:
     """The repository's examples/ folder (source checkout), else ./examples."""
-    here = Path(__file__).resolve().parents[2] / "examples"
-    return here if here.is_dir() else Path("examples")
+    return examples_dir()
 
 
 def validate(

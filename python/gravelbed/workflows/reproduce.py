@@ -42,12 +42,13 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from . import __version__
-from .io.atomic import atomic_write, atomic_write_text
-from .io.hashing import file_sha256, json_sha256
+from .. import __version__
+from ..io.atomic import atomic_write, atomic_write_text
+from ..io.hashing import file_sha256, json_sha256
+from ._examples import examples_dir
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .progress import Progress
+    from ..progress import Progress
 
 __all__ = [
     "PAPER",
@@ -95,7 +96,6 @@ SCALES: dict[str, dict[str, Any]] = {
     },
 }
 STAGE_ORDER = ("dem", "sections", "datasets", "fnn", "report")
-_EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 class ReproduceSettings(BaseModel):
@@ -158,7 +158,7 @@ def scenario_files(scale: str, examples: str | Path | None = None) -> dict[str, 
     examples folder)."""
     if scale not in SCALES:
         raise ValueError(f"scale: {scale!r} is not allowed (allowed: {', '.join(map(repr, SCALES))})")
-    folder = Path(examples) if examples is not None else _EXAMPLES
+    folder = Path(examples) if examples is not None else examples_dir()
     out = {}
     for regime in REGIMES:
         p = folder / SCALES[scale][regime]
@@ -169,7 +169,7 @@ def scenario_files(scale: str, examples: str | Path | None = None) -> dict[str, 
 
 
 def _as_scenario(s):
-    from .scenario import Scenario, load_scenario
+    from ..scenario import Scenario, load_scenario
 
     return s if isinstance(s, Scenario) else load_scenario(s)
 
@@ -321,8 +321,8 @@ def _phase_of_stages(scn) -> list[str]:
 def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
     """A finished native snapshot under ``runs`` (``runs/snapshot.h5`` or ``runs/*/snapshot.h5``) whose
     scenario has ``fingerprint``."""
-    from .scenario import Scenario, ScenarioError
-    from .snapshot import Snapshot, SnapshotError
+    from ..scenario import Scenario, ScenarioError
+    from ..snapshot import Snapshot, SnapshotError
 
     for cand in [runs / "snapshot.h5", *sorted(runs.glob("*/snapshot.h5"))]:
         if not cand.is_file():
@@ -338,7 +338,7 @@ def _seed_snapshot(runs: Path, fingerprint: str) -> Path | None:
 
 
 def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageResult:
-    from .engines import native
+    from ..engines import native
 
     fp = scn.fingerprint()
     folder = pipe.outdir / "dem" / regime
@@ -384,7 +384,7 @@ def _dem_stage(pipe: _Pipeline, regime: str, scn, runs: Path | None) -> StageRes
 
 
 def _n_grains(path: Path) -> int:
-    from .snapshot import Snapshot
+    from ..snapshot import Snapshot
 
     return len(Snapshot.load(path))
 
@@ -394,9 +394,9 @@ def _n_grains(path: Path) -> int:
 
 
 def _sections_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
-    from . import sections
-    from .datasets import C1_EDGES_MM, C2_EDGE_MM
-    from .snapshot import Snapshot
+    from .. import sections
+    from ..learn.datasets import C1_EDGES_MM, C2_EDGE_MM
+    from ..snapshot import Snapshot
 
     planes = {"z": st.z_planes, "x": st.x_planes}
     outputs = [f"profile_{r}_{a}.parquet" for r in REGIMES for a in planes] + [
@@ -448,8 +448,8 @@ def _sections_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
 
 
 def _datasets_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
-    from . import datasets
-    from .snapshot import Snapshot
+    from ..learn import datasets
+    from ..snapshot import Snapshot
 
     outputs = [f"dataset-{n}.parquet" for n in datasets.DATASETS] + ["index.json"]
 
@@ -475,7 +475,7 @@ def _datasets_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
 
 
 def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
-    from . import sections, surrogate
+    from .. import sections, surrogate
 
     outputs = ["model.json", "report.json", "predictions.parquet"]
 
@@ -553,7 +553,7 @@ def _table_md(title: str, numbers: list[int], scores: dict[int, dict], meta: dic
 def _baseline_rows(datasets_dir: Path, fnn: dict[int, StageResult]) -> list[dict[str, Any]]:
     """The empirical predictors and packing models of ``gravelbed.baselines`` on each dataset's test planes,
     beside the saved FNN."""
-    from .baselines import compare
+    from ..learn.baselines import compare
 
     rows = []
     for n, res in fnn.items():
@@ -568,8 +568,8 @@ def _baseline_rows(datasets_dir: Path, fnn: dict[int, StageResult]) -> list[dict
 def _nearest_plane(path: Path) -> dict[str, Any]:
     """Scores of copying the porosity of the nearest training plane to each test plane (no grain sizes):
     what a random split of planes gives away to a model that only memorises."""
-    from .datasets import load_dataset
-    from .metrics import scores
+    from ..learn.datasets import load_dataset
+    from ..metrics import scores
 
     df, _ = load_dataset(path)
     tr, te = df[df["split"] == "train"], df[df["split"] == "test"]
@@ -655,7 +655,7 @@ def _fig_fnn(preds: dict[int, pd.DataFrame], pairs, axis: str, title: str, path:
     """Figs 11/12: per regime, DEM and FNN porosity along the axis, then one test-set scatter per dataset."""
     import matplotlib.pyplot as plt
 
-    from .metrics import scores
+    from ..metrics import scores
 
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 4)
@@ -708,8 +708,8 @@ def _report_stage(
     fnn: dict[int, StageResult],
     st: ReproduceSettings,
 ) -> StageResult:
-    from . import sections
-    from .datasets import DATASETS, load_dataset
+    from .. import sections
+    from ..learn.datasets import DATASETS, load_dataset
 
     outdir = pipe.outdir
     figs = ["figures/fig09_fine_fraction.png", "figures/fig11_depth.png", "figures/fig12_flume.png"]
@@ -808,7 +808,7 @@ def reproduce(
     ``log``: receives one plain line per stage event (default: stderr, nothing with ``quiet``).
     ``progress_factory``: makes the progress sink of each DEM stage (default: silent).
     """
-    from .progress import NullProgress
+    from ..progress import NullProgress
 
     st = settings or ReproduceSettings()
     if until is not None and until not in STAGE_ORDER:

@@ -47,11 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import surrogate as _surrogate  # default_location: looked up at call time, its one home
-from .io.atomic import atomic_write_many, atomic_write_text
-from .io.hashing import file_sha256
-from .learn.schema import IDENTIFIER
-from .surrogate import _PORE_EPS, IN_PACKING, PortableModel, fold_network, load_model, model_scope
+from ... import surrogate as _surrogate  # default_location: looked up at call time, its one home
+from ...io.atomic import atomic_write_many, atomic_write_text
+from ...io.hashing import file_sha256
+from ...learn.schema import IDENTIFIER
+from ...surrogate import _PORE_EPS, IN_PACKING, PortableModel, fold_network, load_model, model_scope
 
 __all__ = [
     "NEGATIVE_TOLERANCE",
@@ -333,7 +333,7 @@ def _load(model: PortableModel | str | os.PathLike) -> tuple[PortableModel, Path
 
 def _sample(model, default_location: float | None):
     """(model, source path) when ``model`` is a sample-level (v2) model, else None."""
-    from .codegen_sample import is_sample_model
+    from .fortran_sample import is_sample_model
 
     m, path = _load(model)
     if not is_sample_model(m):
@@ -348,7 +348,7 @@ def fortran_source(model, default_location: float | None = None) -> str:
     sample-level model gets the API of :mod:`gravelbed.codegen_sample`."""
     sample = _sample(model, default_location)
     if sample is not None:
-        from .codegen_sample import sample_fortran_source
+        from .fortran_sample import sample_fortran_source
 
         return sample_fortran_source(*sample)
     s = spec = export_spec(model, default_location)
@@ -698,7 +698,7 @@ def c_sources(model, header_name: str = "gravelbed_porosity.h", default_location
         )
     sample = _sample(model, default_location)
     if sample is not None:
-        from .codegen_sample import sample_c_sources
+        from .fortran_sample import sample_c_sources
 
         return sample_c_sources(sample[0], header_name, sample[1])
     s = export_spec(model, default_location)

@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .progress import Progress
+from ..progress import Progress
+
+__all__ = ["DEMO_SCENARIO", "measure_porosity", "planar_porosity_profile", "draw", "run_demo"]
 
 DEMO_SCENARIO = """\
 # gravelbed demo: a small poured bed of log-normal gravel in water (Table-1 materials).
@@ -62,13 +64,13 @@ def measure_porosity(snap, margin: float) -> float:
     :func:`gravelbed.snapshot.interior_porosity` (top of the highest grain as the surface). Raises
     ValueError when the bed is too small for that margin."""
     try:
-        from .sections import bulk_porosity
+        from ..sections import bulk_porosity
     except ImportError:
         bulk_porosity = None
     if bulk_porosity is not None:
         r = bulk_porosity(snap, wall_margin=margin, top_margin=margin, bottom_margin=margin)
         return float(r["porosity"])
-    from .snapshot import interior_porosity
+    from ..snapshot import interior_porosity
 
     return interior_porosity(snap, margin=margin)
 
@@ -95,7 +97,7 @@ def draw(snap, path: Path, porosity: float | None = None) -> None:
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    from .snapshot import bed_top
+    from ..snapshot import bed_top
 
     mm = 1000.0
     p, r = snap.positions * mm, snap.radii * mm
@@ -148,7 +150,7 @@ def draw(snap, path: Path, porosity: float | None = None) -> None:
     ax2.set_xlabel("planar porosity")
     ax2.set_ylabel("z (mm)")
     ax2.set_title("porosity of horizontal planes")
-    from .io.atomic import atomic_write
+    from ..io.atomic import atomic_write
 
     try:
         atomic_write(
@@ -177,10 +179,10 @@ def run_demo(
     """
     import time
 
-    from .engines import native
-    from .io.atomic import atomic_write_text
-    from .progress import NullProgress
-    from .scenario import Scenario
+    from ..engines import native
+    from ..io.atomic import atomic_write_text
+    from ..progress import NullProgress
+    from ..scenario import Scenario
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)

@@ -44,10 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .grains.descriptors import PSI_EDGES
-from .grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
-from .learn.features import DEFAULT_FRICTION, FACTORS, FEATURE_SETS, PSI_FRACTION_FEATURES
-from .surrogate import _PORE_EPS, PortableModel, fold_network
+from ...grains.descriptors import PSI_EDGES
+from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
+from ...learn.features import DEFAULT_FRICTION, FACTORS, FEATURE_SETS, PSI_FRACTION_FEATURES
+from ...surrogate import _PORE_EPS, PortableModel, fold_network
 
 __all__ = [
     "FRICTION_MAX",
@@ -163,8 +163,8 @@ class SampleExportSpec:
 def sample_export_spec(model: PortableModel, src_path: Path | None = None) -> SampleExportSpec:
     """The numbers a generated sample-level module holds; raises ValueError for a model that cannot be
     exported (an input the code does not compute, no domain, no interval)."""
-    from .codegen import comment_text
-    from .io.hashing import file_sha256
+    from ...io.hashing import file_sha256
+    from .fortran import comment_text
 
     feats = list(model.features)
     unknown = [f for f in feats if f not in SAMPLE_DESCRIPTORS]
@@ -228,7 +228,7 @@ def sample_export_spec(model: PortableModel, src_path: Path | None = None) -> Sa
 
 
 def _header_lines(s: SampleExportSpec, c: str) -> list[str]:
-    from .codegen import comment_text
+    from .fortran import comment_text
 
     lv, q, tau = s.interval
     lines = [
@@ -278,7 +278,7 @@ def _header_lines(s: SampleExportSpec, c: str) -> list[str]:
 
 def sample_fortran_source(model: PortableModel, src_path: Path | None = None) -> str:
     """Fortran 2008 module ``gravelbed_porosity_mod`` for a sample-level model."""
-    from .codegen import _f, _f_array
+    from .fortran import _f, _f_array
 
     s = sample_export_spec(model, src_path)
     p, H, K, npts = len(s.features), s.n_hidden_total, s.n_members, s.n_points
@@ -738,7 +738,7 @@ def _c_prototypes() -> list[str]:
 def sample_c_sources(model: PortableModel, header_name: str, src_path: Path | None = None) -> tuple[str, str]:
     """(header, source) of the C99 implementation for a sample-level model (``header_name`` checked by
     the caller, :func:`gravelbed.codegen.c_sources`)."""
-    from .codegen import _c, _c_array
+    from .fortran import _c, _c_array
 
     s = sample_export_spec(model, src_path)
     p, H, K, npts = len(s.features), s.n_hidden_total, s.n_members, s.n_points

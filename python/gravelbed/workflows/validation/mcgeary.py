@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from .scenario import Scenario
+from ...scenario import Scenario
 
 __all__ = [
     "MCGEARY_COARSE_D",

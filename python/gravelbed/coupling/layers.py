@@ -65,10 +65,10 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from gravelbed import __version__
-from gravelbed import predictors as P
-from gravelbed.grainsize import FRACTION_SUM_TOL, GrainSizeSample
-from gravelbed.io.atomic import atomic_write_text
+from .. import __version__
+from .. import predictors as P
+from ..grainsize import FRACTION_SUM_TOL, GrainSizeSample
+from ..io.atomic import atomic_write_text
 
 __all__ = [
     "MODELS",
@@ -379,8 +379,8 @@ def _sample_model_porosity(
     """Porosity per layer by a sample-level model: each layer's grain size distribution → its scale-free
     descriptors (+ friction, protocol), the interval at the model's level and the training-domain test
     (gravelbed.porosity.surrogate_rows, the rows ``gravelbed porosity`` writes)."""
-    from gravelbed.porosity import surrogate_rows
-    from gravelbed.surrogate import check_factors
+    from ..porosity import surrogate_rows
+    from ..surrogate import check_factors
 
     fr, pr = check_factors(friction, protocol)
     _, rows = surrogate_rows([lay.sample for lay in bed.layers], model, friction=fr, protocol=pr)
@@ -436,7 +436,7 @@ def layer_porosity(
         flags = tuple("" if ok else "outside the predictor's validity range" for _, ok in res)
         return LayerPorosity(tuple(n for n, _ in res), label, f"gravelbed.predictors, {inputs}", flags)
     if method == SURROGATE_METHOD:
-        from gravelbed.surrogate import load_shipped_model, shipped_model_path
+        from ..surrogate import load_shipped_model, shipped_model_path
 
         if location is not None:
             raise ValueError(
@@ -455,7 +455,7 @@ def layer_porosity(
         )
     if not p.is_file():
         raise ValueError(f"porosity_from = {method!r}: no such model file")
-    from gravelbed.surrogate import load_model
+    from ..surrogate import load_model
 
     model = load_model(p)
     if model.kind == "sample":
@@ -479,7 +479,7 @@ def layer_porosity(
         row = dict(zip(fr_names, lay.sample.class_fractions(inner).tolist(), strict=True))
         if "location" in model.features:
             if location is None:  # the same default as gravelbed porosity, predict and the Fortran/C export
-                from gravelbed.surrogate import default_location
+                from ..surrogate import default_location
 
                 location = default_location(model)
             row["location"] = float(location)

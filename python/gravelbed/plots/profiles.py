@@ -54,7 +54,7 @@ def save_figure(fig, path, pdf: bool = False, dpi: int = 150) -> list[Path]:
     out = [path]
     if pdf and path.suffix.lower() != ".pdf":
         out.append(path.with_suffix(".pdf"))
-    from .io.atomic import atomic_write
+    from ..io.atomic import atomic_write
 
     try:
         for p in out:  # atomically, so a full disk leaves no half-written figure
@@ -190,7 +190,7 @@ def plot_gsd_curves(
     if not cols:
         raise ValueError("profile: has no fraction columns (f1_<classify_by>.., f1..f9 or fine/coarse)")
     if edges is None or len(edges) != len(cols) - 1:
-        from gravelbed.datasets import C1_EDGES_MM
+        from ..learn.datasets import C1_EDGES_MM
 
         edges = list(C1_EDGES_MM)[: len(cols) - 1]
     if planes is None:
@@ -241,7 +241,7 @@ def plot_classify_by(
     Left: class area fractions pooled over all z-planes, both ways. Right: fine fraction (d < fines_mm)
     against z, both ways. Returns the figure.
     """
-    from gravelbed import sections
+    from .. import sections
 
     prof = sections.profile(
         snapshot, "z", planes=planes, classify_by="both", class_edges_mm=class_edges_mm, fines_mm=fines_mm
@@ -280,7 +280,7 @@ def plot_classify_by(
 
 def classify_by_docs_figure(out="docs/figures/classify_by.png", seed: int = 0) -> list[Path]:
     """Regenerate the figure of docs/sections.md: a synthetic binary RSA packing (6 mm + 1.5 mm grains)."""
-    from gravelbed import synthetic
+    from .. import synthetic
 
     box = ((0, 0, 0), (0.04, 0.04, 0.03))
     snap = synthetic.binary_packing(0.006, 0.0015, n_coarse=150, n_fine=1500, box=box, seed=seed)
@@ -365,7 +365,7 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
 
 def read_table(path: Path) -> pd.DataFrame:
     """A profile or dataset table (.parquet or .csv) for the figures; ValueError naming the file if not."""
-    from gravelbed import sections
+    from .. import sections
 
     if not path.exists():
         raise ValueError(f"profile: {path} does not exist")
