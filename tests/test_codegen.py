@@ -20,7 +20,7 @@ from typer.testing import CliRunner
 
 from gravelbed import surrogate as S
 from gravelbed.cli import app
-from gravelbed.coupling.codegen import fortran as codegen
+from gravelbed.coupling import codegen
 
 GFORTRAN = shutil.which("gfortran")
 GCC = shutil.which("gcc")

@@ -26,8 +26,8 @@ from typer.testing import CliRunner
 
 from gravelbed import surrogate as S
 from gravelbed.cli import app
-from gravelbed.coupling.codegen import fortran as codegen
-from gravelbed.coupling.codegen.fortran_sample import SAMPLE_CODES, SAMPLE_DESCRIPTORS
+from gravelbed.coupling import codegen
+from gravelbed.coupling.codegen import SAMPLE_CODES, SAMPLE_DESCRIPTORS
 from gravelbed.grains.descriptors import scale_free_descriptors
 from gravelbed.grainsize import GrainSizeSample
 from gravelbed.learn.campaign_training import shipped_model_path

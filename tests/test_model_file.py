@@ -28,7 +28,7 @@ from typer.testing import CliRunner
 
 from gravelbed import surrogate as S
 from gravelbed.cli import app
-from gravelbed.coupling.codegen import fortran as codegen
+from gravelbed.coupling import codegen
 from gravelbed.learn.schema import ModelFileError
 
 GCC = shutil.which("gcc")

@@ -272,7 +272,7 @@ def full_dir(tmp_path):
 
 def test_full_disk_every_writer_clean_error_nothing_left(full_dir):
     from gravelbed import surrogate as S
-    from gravelbed.coupling.codegen import fortran as codegen
+    from gravelbed.coupling import codegen
     from gravelbed.engines.native import DriverState, write_checkpoint
 
     big = _snap(3000)

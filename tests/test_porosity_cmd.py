@@ -348,7 +348,7 @@ def test_every_default_location_comes_from_surrogate_default_location(tmp_path, 
     """Moving the one default (here to the lower end of the training range) moves it in the porosity and
     predict commands, the Python API and the Fortran/C export alike."""
     from gravelbed import surrogate as S
-    from gravelbed.coupling.codegen import fortran as codegen
+    from gravelbed.coupling import codegen
 
     path = model_file[0]
     m = S.load_model(path)

@@ -50,7 +50,7 @@ def export(
 
     def go():
         if fmt in (ExportFormat.fortran, ExportFormat.c):
-            from ..coupling.codegen.fortran import write_c, write_fortran
+            from ..coupling.codegen import write_c, write_fortran
 
             if source is not None and model is not None:
                 fail("give the model once: as the argument or with --model")
