@@ -6,6 +6,7 @@ import pytest
 from gravelbed import predictors as P
 from gravelbed import surrogate as S
 from gravelbed.learn import baselines as B
+from gravelbed.workflows.baselines import run_baselines
 
 pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.surrogate.OutOfTrainingRangeWarning")
 
@@ -20,7 +21,7 @@ def files(tmp_path_factory):
 
 
 def test_run_baselines_writes_table_and_plots(files, tmp_path):
-    table = B.run_baselines(
+    table = run_baselines(
         list(files), tmp_path, fnn_params={"max_iter": 80, "n_iter_no_change": 10}, n_ensemble=2
     )
     assert (tmp_path / "baselines.csv").exists() and (tmp_path / "baselines.md").exists()

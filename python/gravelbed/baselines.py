@@ -5,7 +5,11 @@ that module's public names."""
 import warnings
 
 from .learn.baselines import *  # noqa: F403
-from .learn.baselines import __all__  # noqa: F401
+from .learn.baselines import __all__ as _moved
+from .plots.parity import parity_plot  # noqa: F401
+from .workflows.baselines import run_baselines  # noqa: F401
+
+__all__ = [*_moved, "parity_plot", "run_baselines"]
 
 warnings.warn(
     "gravelbed.baselines is deprecated and will be removed: import gravelbed.learn.baselines",

@@ -218,7 +218,8 @@ def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | N
     )
     _print_skill(sk)
     if figure is not None:
-        from ..plots.profiles import plot_campaign_skill, save_figure
+        from ..plots.profiles import plot_campaign_skill
+        from ..plots.save import save_figure
 
         scheme = "gsd" if by == "gsd" else "family"
         fig = plot_campaign_skill(
@@ -476,7 +477,7 @@ def baselines_cmd(
     """Score the FNN, empirical predictors and packing models on the same test rows."""
     import numpy as np
 
-    from ..learn.baselines import run_baselines
+    from ..workflows.baselines import run_baselines
 
     if not (cpm_k > 0):
         raise ValueError(f"--cpm-k must be > 0, got {cpm_k}")

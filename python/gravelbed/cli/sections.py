@@ -118,7 +118,8 @@ def profile_cmd(
     pdf: Annotated[bool, typer.Option("--pdf", help="also write a PDF")] = False,
 ):
     """Porosity and fine fraction against depth or x."""
-    from ..plots.profiles import plot_profile, read_table, save_figure
+    from ..plots.profiles import plot_profile, read_table
+    from ..plots.save import save_figure
 
     try:
         dfs = [(p.stem if len(profiles) > 1 else "", read_table(p)) for p in profiles]
@@ -142,7 +143,8 @@ def gsd_cmd(
     pdf: Annotated[bool, typer.Option("--pdf", help="also write a PDF")] = False,
 ):
     """Cumulative grain-size curves at chosen planes (Figure 10a/d)."""
-    from ..plots.profiles import plot_gsd_curves, read_table, save_figure
+    from ..plots.profiles import plot_gsd_curves, read_table
+    from ..plots.save import save_figure
 
     try:
         df = read_table(profile)

@@ -17,7 +17,6 @@ which is smaller than the grain: plane fractions lean finer than the grains' sie
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 from pathlib import Path
@@ -42,8 +41,6 @@ __all__ = [
     "class_edges",
     "predict_baselines",
     "compare",
-    "run_baselines",
-    "parity_plot",
 ]
 
 
@@ -170,86 +167,3 @@ def compare(
 
 def _flat(d: dict[str, Any]) -> dict[str, Any]:
     return {k: (v if not isinstance(v, (list, tuple, np.ndarray)) else str(list(v))) for k, v in d.items()}
-
-
-def parity_plot(preds: dict[str, np.ndarray], measured: np.ndarray, path: str | os.PathLike, title: str = ""):
-    """Grid of predicted-vs-measured scatter plots, one panel per method, with the 1:1 line."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    k = len(preds)
-    cols = min(4, k)
-    rows = math.ceil(k / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
-    allv = np.concatenate([measured, *[np.clip(p, 0, 1) for p in preds.values()]])
-    lo, hi = float(np.min(allv)), float(np.max(allv))
-    pad = 0.05 * (hi - lo or 1.0)
-    lim = (lo - pad, hi + pad)
-    for ax, (method, p) in zip(axes.flat, preds.items(), strict=False):
-        s = scores(p, measured)
-        ax.plot(lim, lim, color="0.5", lw=0.8)
-        ax.scatter(measured, p, s=6, alpha=0.6)
-        ax.set_xlim(lim)
-        ax.set_ylim(lim)
-        ax.set_aspect("equal")
-        r = s["R"]
-        r_txt = f"R {r:.3f}" if r is not None and np.isfinite(r) else "R undefined (constant)"
-        ax.set_title(f"{method}\n{r_txt}  RMSE {s['RMSE']:.4f}", fontsize=9)
-        ax.tick_params(labelsize=8)
-    for ax in list(axes.flat)[k:]:
-        ax.axis("off")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("predicted porosity", fontsize=9)
-    for ax in axes[-1, :]:
-        ax.set_xlabel("dataset porosity (DEM)", fontsize=9)
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    from ..io.atomic import atomic_write
-
-    try:
-        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120))
-    finally:
-        plt.close(fig)
-
-
-def _markdown(rows: list[dict[str, Any]]) -> str:
-    lines = ["| dataset | split | method | R | RMSE | MAE | n |", "|---|---|---|---:|---:|---:|---:|"]
-    for r in rows:
-        R = "—" if r["R"] is None or (isinstance(r["R"], float) and math.isnan(r["R"])) else f"{r['R']:.4f}"
-        cells = [r["dataset"], r["split"], r["method"], R, f"{r['RMSE']:.4f}", f"{r['MAE']:.4f}", str(r["n"])]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def run_baselines(
-    datasets: list[str | os.PathLike],
-    outdir: str | os.PathLike,
-    models: list[str | os.PathLike] | None = None,
-    split: str = "paper",
-    seed: int = 0,
-    **kw,
-):
-    """Compare on every dataset; write baselines.csv, baselines.md and parity_<dataset>.png.
-    Returns the table as a DataFrame."""
-    import pandas as pd
-
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    if models and len(models) != len(datasets):
-        raise ValueError(f"give one model per dataset ({len(datasets)}), got {len(models)}")
-    all_rows = []
-    for i, ds in enumerate(datasets):
-        rows, preds, y = compare(ds, models[i] if models else None, split=split, seed=seed, **kw)
-        all_rows.extend(rows)
-        parity_plot(
-            preds, y, outdir / f"parity_{Path(ds).stem}.png", title=f"{Path(ds).stem} — {split} split"
-        )
-    table = pd.DataFrame(all_rows)
-    from ..io.atomic import atomic_write_text
-
-    atomic_write_text(outdir / "baselines.csv", table.to_csv(index=False))
-    atomic_write_text(outdir / "baselines.md", _markdown(all_rows))
-    return table

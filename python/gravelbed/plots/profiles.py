@@ -23,13 +23,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .save import save_figure  # noqa: E402
+
 __all__ = [
-    "save_figure",
     "plot_profile",
     "plot_gsd_curves",
     "plot_classify_by",
     "classify_by_docs_figure",
-    "plot_parity",
 ]
 
 _COLORS = ["#8b008b", "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#17becf"]
@@ -43,28 +43,6 @@ _FONT = {
     "ytick.labelsize": 8,
 }
 plt.rcParams.update(_FONT)  # legible at print size (a 3-inch panel)
-
-
-def save_figure(fig, path, pdf: bool = False, dpi: int = 150) -> list[Path]:
-    """Save ``fig`` to ``path`` (format from the suffix); with ``pdf`` also ``path.with_suffix('.pdf')``."""
-    path = Path(path)
-    if path.suffix.lower() not in (".png", ".pdf", ".svg"):
-        raise ValueError(f"output: {path.name!r} must end in .png, .pdf or .svg")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    out = [path]
-    if pdf and path.suffix.lower() != ".pdf":
-        out.append(path.with_suffix(".pdf"))
-    from ..io.atomic import atomic_write
-
-    try:
-        for p in out:  # atomically, so a full disk leaves no half-written figure
-            atomic_write(
-                p,
-                lambda tmp, p=p: fig.savefig(tmp, format=p.suffix[1:].lower(), dpi=dpi, bbox_inches="tight"),
-            )
-    finally:
-        plt.close(fig)
-    return out
 
 
 def _meta(df: pd.DataFrame) -> dict:
@@ -287,30 +265,6 @@ def classify_by_docs_figure(out="docs/figures/classify_by.png", seed: int = 0) -
     title = "binary RSA packing: 6 mm and 1.5 mm spheres, 300 z-planes"
     fig = plot_classify_by(snap, planes=300, title=title)
     return save_figure(fig, out)
-
-
-def plot_parity(y_true, y_pred, ax=None, label: str | None = None, title: str | None = None):
-    """Predicted against reference porosity with the 1:1 line."""
-    y_true = np.asarray(y_true, float)
-    y_pred = np.asarray(y_pred, float)
-    if ax is None:
-        fig, ax = plt.subplots(figsize=(4.2, 4.2))
-    else:
-        fig = ax.figure
-    ax.plot(y_true, y_pred, "o", ms=3, alpha=0.6, color=_COLORS[1], label=label)
-    lo = float(np.nanmin([y_true.min(), y_pred.min()]))
-    hi = float(np.nanmax([y_true.max(), y_pred.max()]))
-    ax.plot([lo, hi], [lo, hi], "k-", lw=0.8)
-    ax.set_xlabel("porosity (reference)")
-    ax.set_ylabel("porosity (predicted)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
-    if label:
-        ax.legend()
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    return fig
 
 
 def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None = None, held: str = "GSD"):

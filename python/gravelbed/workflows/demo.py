@@ -150,14 +150,9 @@ def draw(snap, path: Path, porosity: float | None = None) -> None:
     ax2.set_xlabel("planar porosity")
     ax2.set_ylabel("z (mm)")
     ax2.set_title("porosity of horizontal planes")
-    from ..io.atomic import atomic_write
+    from ..plots.save import save_figure
 
-    try:
-        atomic_write(
-            path, lambda tmp: fig.savefig(tmp, format=Path(path).suffix[1:].lower() or "png", dpi=120)
-        )
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=120, bbox_inches=None)
 
 
 def run_demo(

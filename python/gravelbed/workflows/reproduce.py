@@ -624,10 +624,9 @@ def _tables_text(scores: dict[int, dict], meta: dict[int, dict], st: ReproduceSe
 
 
 def _save_png(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
+    from ..plots.save import save_figure
 
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight"))
-    plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def _fig9(prof: dict[str, pd.DataFrame], slabs: dict[str, pd.DataFrame], path: Path):

@@ -265,15 +265,9 @@ def _write_csv(df: pd.DataFrame, path: Path) -> None:
 
 
 def _write_png(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
+    from ...plots.save import save_figure
 
-    def w(tmp):
-        fig.savefig(tmp, format="png", dpi=130, bbox_inches="tight")
-
-    try:
-        atomic_write(path, w)
-    finally:
-        plt.close(fig)
+    save_figure(fig, path, dpi=130)
 
 
 def _figure(ncols: int):
@@ -284,20 +278,6 @@ def _figure(ncols: int):
 
     fig, axes = plt.subplots(1, ncols, figsize=(5.0 * ncols, 4.2))
     return fig, np.atleast_1d(axes)
-
-
-def _parity(ax, x, y, label: str) -> None:
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    lo = float(min(x.min(), y.min())) - 0.03
-    hi = float(max(x.max(), y.max())) + 0.03
-    ax.plot([lo, hi], [lo, hi], color="0.6", lw=1, label="1:1")
-    ax.plot(y, x, "o", color="#8b008b", label=label)
-    ax.set_xlabel("measured")
-    ax.set_ylabel("simulated (gravelbed)")
-    ax.set_xlim(lo, hi)
-    ax.set_ylim(lo, hi)
-    ax.set_aspect("equal")
-    ax.legend(fontsize=8)
 
 
 @dataclass
@@ -451,7 +431,9 @@ def validate_mcgeary(
     a0.set_ylabel("porosity")
     a0.set_title(f"Case-1, d/D = 0.14 ({scale} scale)")
     a0.legend(fontsize=7)
-    _parity(a1, matched_sim, matched_ref, "McGeary points")
+    from ...plots.parity import parity_axes
+
+    parity_axes(a1, matched_sim, matched_ref, "McGeary points")
     p_png = report / "mcgeary.png"
     _write_png(fig, p_png)
     files.append(p_png)
@@ -546,7 +528,9 @@ def validate_navaratnam(
     a0.set_ylabel("depth below the bed surface (m)")
     a0.set_title("Case-2, uniform 8 mm gravel (measured profile not available)")
     a0.legend(fontsize=7)
-    _parity(a1, [bulk["porosity"]], [measured], "bulk, Run 1")
+    from ...plots.parity import parity_axes
+
+    parity_axes(a1, [bulk["porosity"]], [measured], "bulk, Run 1")
     p_png = report / "navaratnam.png"
     _write_png(fig, p_png)
     files.append(p_png)
