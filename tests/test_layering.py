@@ -187,3 +187,32 @@ def test_old_peer_common_path_warns_and_reexports():
         old = importlib.import_module("gravelbed.engines.peer_common")
     assert any(issubclass(w.category, DeprecationWarning) for w in caught)
     assert old.initial_state is peers.initial_state and old.PeerRunError is peers.PeerRunError
+
+
+@pytest.mark.parametrize(
+    "old, new, name",
+    [
+        ("gravelbed.model_inputs", "gravelbed.coupling", "write_model_input"),
+        ("gravelbed.codegen", "gravelbed.coupling.codegen", "write_fortran"),
+        ("gravelbed.codegen_sample", "gravelbed.coupling.codegen", "sample_export_spec"),
+        ("gravelbed.datasets", "gravelbed.learn.datasets", "build_datasets"),
+        ("gravelbed.baselines", "gravelbed.workflows.baselines", "run_baselines"),
+        ("gravelbed.porosity", "gravelbed.workflows.sample_porosity", "predict_samples"),
+        ("gravelbed.reproduce", "gravelbed.workflows.reproduce", "reproduce"),
+        ("gravelbed.validation", "gravelbed.workflows.validation", "load_reference"),
+        ("gravelbed.validation_cases", "gravelbed.workflows.validation.mcgeary", "mcgeary_scenario"),
+        ("gravelbed.demo", "gravelbed.workflows.demo", "run_demo"),
+    ],
+)
+def test_old_module_paths_warn_and_reexport(old, new, name):
+    """Issue 14: the paths docs named before the move stay one release as warning re-export shims."""
+    import importlib
+    import sys
+    import warnings
+
+    sys.modules.pop(old, None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught), old
+    assert getattr(mod, name) is getattr(importlib.import_module(new), name)
