@@ -42,7 +42,9 @@ def _domain_modules() -> list[str]:
 
 def test_the_domain_modules_are_found():
     mods = _domain_modules()
-    for name in ("gravelbed.sections", "gravelbed.surrogate", "gravelbed.reproduce", "gravelbed.progress"):
+    names = ["gravelbed.sections", "gravelbed.surrogate", "gravelbed.workflows.reproduce"]
+    names.append("gravelbed.progress")
+    for name in names:
         assert name in mods
     assert not any(m.startswith("gravelbed.cli") for m in mods)
 
@@ -108,13 +110,14 @@ def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
 
 
 def test_help_facts_kept_in_the_cli_match_their_owners():
-    from gravelbed import porosity, predictors, surrogate
+    from gravelbed import predictors, surrogate
     from gravelbed.cli import coupling, learn
     from gravelbed.cli import porosity as cli_porosity
     from gravelbed.cli.porosity import Layout, PercentileFit
+    from gravelbed.coupling import PREDICTOR_METHODS, SURROGATE_METHOD
     from gravelbed.learn import features
-    from gravelbed.model_inputs import PREDICTOR_METHODS, SURROGATE_METHOD
     from gravelbed.samples import LAYOUTS
+    from gravelbed.workflows import sample_porosity as porosity
 
     assert tuple(v.value for v in Layout) == LAYOUTS
     assert learn.CPM_K_POURED == predictors.CPM_K_POURED
@@ -184,3 +187,32 @@ def test_old_peer_common_path_warns_and_reexports():
         old = importlib.import_module("gravelbed.engines.peer_common")
     assert any(issubclass(w.category, DeprecationWarning) for w in caught)
     assert old.initial_state is peers.initial_state and old.PeerRunError is peers.PeerRunError
+
+
+@pytest.mark.parametrize(
+    "old, new, name",
+    [
+        ("gravelbed.model_inputs", "gravelbed.coupling", "write_model_input"),
+        ("gravelbed.codegen", "gravelbed.coupling.codegen", "write_fortran"),
+        ("gravelbed.codegen_sample", "gravelbed.coupling.codegen", "sample_export_spec"),
+        ("gravelbed.datasets", "gravelbed.learn.datasets", "build_datasets"),
+        ("gravelbed.baselines", "gravelbed.workflows.baselines", "run_baselines"),
+        ("gravelbed.porosity", "gravelbed.workflows.sample_porosity", "predict_samples"),
+        ("gravelbed.reproduce", "gravelbed.workflows.reproduce", "reproduce"),
+        ("gravelbed.validation", "gravelbed.workflows.validation", "load_reference"),
+        ("gravelbed.validation_cases", "gravelbed.workflows.validation.mcgeary", "mcgeary_scenario"),
+        ("gravelbed.demo", "gravelbed.workflows.demo", "run_demo"),
+    ],
+)
+def test_old_module_paths_warn_and_reexport(old, new, name):
+    """Issue 14: the paths docs named before the move stay one release as warning re-export shims."""
+    import importlib
+    import sys
+    import warnings
+
+    sys.modules.pop(old, None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(old)
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught), old
+    assert getattr(mod, name) is getattr(importlib.import_module(new), name)
