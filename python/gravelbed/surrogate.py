@@ -378,12 +378,55 @@ def _col_reduce(M: np.ndarray, ufunc) -> np.ndarray:
     return r
 
 
-def _check_values(M: np.ndarray, features: list[str], fraction_idx: list[int], tol: float):
+def _rust_check_inputs(evaluator: str | None):
+    """``gravelbed._dem.check_inputs`` when ``evaluator`` picks Rust (see :func:`_resolve_evaluator`) and
+    the extension has it, else None (the numpy checks)."""
+    if _resolve_evaluator(evaluator) is None:
+        return None
+    from . import _dem
+
+    return getattr(_dem, "check_inputs", None)
+
+
+def _check_values(
+    M: np.ndarray,
+    features: list[str],
+    fraction_idx: list[int],
+    tol: float,
+    evaluator: str | None = None,
+    threads: int | None = None,
+):
     """Raise InputError for non-finite values, negative fractions or fraction sums ≠ 1 ± tol.
-    Fast path: a few whole-array reductions; the offending row is located only on failure.
-    Returns the column minima and maxima (reused by the training-range check)."""
+    Returns the column minima and maxima (reused by the training-range check).
+
+    With the Rust evaluator (``evaluator``, ``threads``: see :func:`folded_forward`) all of it is one
+    pass over the rows in ``gravelbed._dem.check_inputs`` (crates/surrogate); otherwise numpy, a few
+    whole-array reductions (the offending row is located only on failure). Both report the same first
+    problem with the same message (tested)."""
     if M.shape[0] == 0:
         raise InputError("input has no rows")
+    fn = _rust_check_inputs(evaluator)
+    if fn is None:
+        return _check_values_numpy(M, features, fraction_idx, tol)
+    kind, r, c, value, count, cmin, cmax = fn(M, list(fraction_idx), tol, threads=threads)
+    if kind == "nonfinite":
+        raise InputError(f"non-finite input (NaN or inf) at row {r}, column {features[c]!r}")
+    if kind == "negative":
+        raise InputError(
+            f"negative fraction {value:g} at row {r}, column {features[fraction_idx[c]]!r}: "
+            "fractions must be ≥ 0"
+        )
+    if kind == "sum":
+        names = [features[i] for i in fraction_idx]
+        raise InputError(
+            f"fractions {names} sum to {value:.6g} at row {r} (and {count - 1} more "
+            f"rows off): they must sum to 1 within ±{tol:g}"
+        )
+    return cmin, cmax
+
+
+def _check_values_numpy(M: np.ndarray, features: list[str], fraction_idx: list[int], tol: float):
+    """The numpy reference of :func:`_check_values` (rows already known to be ≥ 1)."""
     cmin, cmax = _col_reduce(M, np.minimum), _col_reduce(M, np.maximum)
     if not (np.all(np.isfinite(cmin)) and np.all(np.isfinite(cmax))):  # NaN propagates, inf shows
         bad = ~np.isfinite(M)
@@ -514,7 +557,9 @@ class PortableModel:
         M = _as_matrix(X, self.features)
         stats = None
         if validate:
-            stats = _check_values(M, self.features, self._fraction_idx, self.fraction_sum_tolerance)
+            stats = _check_values(
+                M, self.features, self._fraction_idx, self.fraction_sum_tolerance, self.evaluator, self.threads
+            )
         return M, stats
 
     def _range_tol(self) -> np.ndarray:
@@ -610,7 +655,7 @@ class PortableModel:
         prepared inputs M (None for a model without a domain); warns :class:`OutsideDomainWarning`."""
         if self.domain is None:
             return None
-        dom = self.domain.check(M)
+        dom = self.domain.check(M, evaluator=self.evaluator, threads=self.threads)
         out = ~dom["inside"]
         if warn and out.any():
             far = ~dom["in_range"]

@@ -390,6 +390,185 @@ fn folded_forward<'py>(
         .into_any())
 }
 
+/// The pool for `threads` (None: the global pool), run `f` in it with the GIL released.
+fn in_pool<T: Send>(
+    py: Python<'_>,
+    threads: Option<usize>,
+    what: &str,
+    f: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    if threads == Some(0) {
+        return Err(PyValueError::new_err(format!(
+            "{what}: `threads`: must be >= 1 or None (all cores)"
+        )));
+    }
+    let pool = threads.map(eval_pool).transpose()?;
+    Ok(py.detach(|| match &pool {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }))
+}
+
+/// One-pass input checks of a surrogate's rows (see crates/surrogate `check_inputs`): returns
+/// `(problem, row, col, value, count, col_min, col_max)` with `problem` None, "nonfinite",
+/// "negative" (`col`: position in `fraction_idx`) or "sum" (`value`: the sum, `count`: rows off).
+#[pyfunction]
+#[pyo3(signature = (X, fraction_idx, tol, threads=None))]
+#[allow(non_snake_case, clippy::type_complexity)]
+fn check_inputs<'py>(
+    py: Python<'py>,
+    X: FloatArray<'py>,
+    fraction_idx: Vec<usize>,
+    tol: f64,
+    threads: Option<usize>,
+) -> PyResult<(
+    Option<&'static str>,
+    usize,
+    usize,
+    f64,
+    usize,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+)> {
+    let err = |e: surrogate::EvalError| PyValueError::new_err(format!("check_inputs: {e}"));
+    let (shape, x) = dense::<2>(&X, "X", "(n, p)")?;
+    let summary = in_pool(py, threads, "check_inputs", || {
+        surrogate::check_inputs(&x, shape[1], &fraction_idx, tol, true)
+    })?
+    .map_err(err)?;
+    let (kind, row, col, value, count) = match summary.problem {
+        None => (None, 0, 0, 0.0, 0),
+        Some(surrogate::InputProblem::NonFinite { row, col }) => {
+            (Some("nonfinite"), row, col, 0.0, 1)
+        }
+        Some(surrogate::InputProblem::Negative { row, frac, value }) => {
+            (Some("negative"), row, frac, value, 1)
+        }
+        Some(surrogate::InputProblem::Sum { row, sum, count }) => (Some("sum"), row, 0, sum, count),
+    };
+    Ok((
+        kind,
+        row,
+        col,
+        value,
+        count,
+        PyArray1::from_vec(py, summary.col_min),
+        PyArray1::from_vec(py, summary.col_max),
+    ))
+}
+
+/// Applicability domain of a sample-level model with an exact, pruned nearest-training-row search
+/// (crates/surrogate `DomainIndex`). Built once per model.
+#[pyclass(frozen, module = "gravelbed._dem")]
+struct DomainIndex {
+    inner: surrogate::DomainIndex,
+}
+
+#[pymethods]
+impl DomainIndex {
+    /// `points`: standardised training rows (n, p); `mean`, `scale`: the standardisation; `lo`,
+    /// `hi`: the range bounds (raw units); `threshold`: the distance threshold.
+    #[new]
+    fn new(
+        points: FloatArray<'_>,
+        mean: FloatArray<'_>,
+        scale: FloatArray<'_>,
+        lo: FloatArray<'_>,
+        hi: FloatArray<'_>,
+        threshold: f64,
+    ) -> PyResult<Self> {
+        let err = |e: surrogate::EvalError| PyValueError::new_err(format!("DomainIndex: {e}"));
+        let (shape, pts) = dense::<2>(&points, "points", "(n, p)")?;
+        let (_, mean) = dense::<1>(&mean, "mean", "(p,)")?;
+        let (_, scale) = dense::<1>(&scale, "scale", "(p,)")?;
+        let (_, lo) = dense::<1>(&lo, "lo", "(p,)")?;
+        let (_, hi) = dense::<1>(&hi, "hi", "(p,)")?;
+        let inner = surrogate::DomainIndex::new(&pts, shape, &mean, &scale, &lo, &hi, threshold)
+            .map_err(err)?;
+        Ok(DomainIndex { inner })
+    }
+
+    /// `(in_range, distance, inside, widen)` per row of raw inputs X (n, p).
+    #[pyo3(signature = (X, threads=None))]
+    #[allow(non_snake_case, clippy::type_complexity)]
+    fn check<'py>(
+        &self,
+        py: Python<'py>,
+        X: FloatArray<'py>,
+        threads: Option<usize>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<f64>>,
+    )> {
+        let (shape, x) = self.rows(&X)?;
+        let _ = shape;
+        let r = in_pool(py, threads, "DomainIndex.check", || self.inner.check(&x))?
+            .map_err(|e| PyValueError::new_err(format!("DomainIndex.check: {e}")))?;
+        Ok((
+            PyArray1::from_vec(py, r.in_range),
+            PyArray1::from_vec(py, r.distance),
+            PyArray1::from_vec(py, r.inside),
+            PyArray1::from_vec(py, r.widen),
+        ))
+    }
+
+    /// `(distance, stats)` on one thread, stats = {rows, leaves_visited, bounds, exact}: the work
+    /// the pruned search did (brute force: `points` full distances per row).
+    #[allow(non_snake_case)]
+    fn search_stats<'py>(
+        &self,
+        py: Python<'py>,
+        X: FloatArray<'py>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyDict>)> {
+        let (_, x) = self.rows(&X)?;
+        let (d, st) = py
+            .detach(|| self.inner.search_stats(&x))
+            .map_err(|e| PyValueError::new_err(format!("DomainIndex.search_stats: {e}")))?;
+        let out = PyDict::new(py);
+        out.set_item("rows", st.rows)?;
+        out.set_item("leaves_visited", st.leaves_visited)?;
+        out.set_item("bounds", st.bounds)?;
+        out.set_item("exact", st.exact)?;
+        Ok((PyArray1::from_vec(py, d), out))
+    }
+
+    /// Training rows, inputs, bound-subspace dimension and leaves of the index.
+    #[getter]
+    fn points(&self) -> usize {
+        self.inner.points()
+    }
+    #[getter]
+    fn inputs(&self) -> usize {
+        self.inner.inputs()
+    }
+    #[getter]
+    fn dims(&self) -> usize {
+        self.inner.dims()
+    }
+    #[getter]
+    fn leaves(&self) -> usize {
+        self.inner.leaves()
+    }
+}
+
+impl DomainIndex {
+    #[allow(non_snake_case)]
+    fn rows<'a>(&self, X: &'a FloatArray<'_>) -> PyResult<([usize; 2], Cow<'a, [f64]>)> {
+        let (shape, x) = dense::<2>(X, "X", "(n, p)")?;
+        if shape[1] != self.inner.inputs() {
+            return Err(PyValueError::new_err(format!(
+                "DomainIndex: `X`: expected shape (n, {}), got ({}, {})",
+                self.inner.inputs(),
+                shape[0],
+                shape[1]
+            )));
+        }
+        Ok((shape, x))
+    }
+}
+
 /// Instruction set `folded_forward` runs with on this CPU: "avx512", "avx2" or "portable".
 #[pyfunction]
 fn folded_forward_kernel() -> &'static str {
@@ -412,5 +591,7 @@ fn _dem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(max_time_step, m)?)?;
     m.add_function(wrap_pyfunction!(folded_forward, m)?)?;
     m.add_function(wrap_pyfunction!(folded_forward_kernel, m)?)?;
+    m.add_function(wrap_pyfunction!(check_inputs, m)?)?;
+    m.add_class::<DomainIndex>()?;
     Ok(())
 }

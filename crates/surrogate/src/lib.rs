@@ -42,6 +42,12 @@
 use rayon::prelude::*;
 use std::fmt;
 
+pub mod checks;
+pub mod domain;
+
+pub use checks::{check_inputs, InputProblem, InputSummary};
+pub use domain::{DomainCheck, DomainIndex, SearchStats};
+
 /// Rows evaluated together by one pass of the kernel: the innermost loops run over these rows,
 /// so they become 2 (SSE2), 4 (AVX2) or 8 (AVX-512) lanes wide with several vectors in flight.
 pub const BLOCK_ROWS: usize = 16;

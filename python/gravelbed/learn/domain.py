@@ -1,5 +1,7 @@
 """Applicability domain of a sample-level surrogate: is a new grain size distribution like the ones the
-model was trained on? (numpy only: it runs on every prediction.)
+model was trained on? (It runs on every prediction: the distance search runs in the Rust core,
+``gravelbed._dem.DomainIndex`` of crates/surrogate, when the compiled extension has it; the numpy code here
+is the reference it is tested against and the fallback.)
 
 Two tests, both on the model inputs standardised by the training mean and standard deviation:
 
@@ -17,6 +19,7 @@ only inside the domain, and the widening is a stated heuristic, not a coverage g
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,13 +31,46 @@ _CHUNK = 4096
 
 
 def _nearest(Z: np.ndarray, T: np.ndarray, tt: np.ndarray) -> np.ndarray:
-    """Distance from each row of Z to its nearest row of T (‖z‖² + ‖t‖² − 2 z·t, in row chunks)."""
+    """Distance from each row of Z to its nearest row of T, the numpy reference of the Rust search:
+    the nearest row by ‖z‖² + ‖t‖² − 2 z·t (in row chunks), then its distance recomputed as
+    ‖z − t‖ (the expansion alone loses ~1e-8 absolute to cancellation near 0). A row with a NaN gives
+    NaN, one with an infinite value (and no NaN) +inf."""
     out = np.empty(Z.shape[0])
     for s in range(0, Z.shape[0], _CHUNK):
         z = Z[s : s + _CHUNK]
         d2 = (z * z).sum(axis=1)[:, None] + tt[None, :] - 2.0 * (z @ T.T)
-        out[s : s + _CHUNK] = np.sqrt(np.maximum(d2.min(axis=1), 0.0))
+        j = np.argmin(np.where(np.isnan(d2), np.inf, d2), axis=1)
+        out[s : s + _CHUNK] = np.sqrt(((z - T[j]) ** 2).sum(axis=1))
+    bad = ~np.isfinite(Z).all(axis=1)
+    if bad.any():
+        out[bad] = np.where(np.isnan(Z[bad]).any(axis=1), np.nan, np.inf)
     return out
+
+
+def _rust_domain_index():
+    """``gravelbed._dem.DomainIndex``, or None when the compiled extension lacks it."""
+    try:
+        from gravelbed import _dem
+    except ImportError:
+        return None
+    return getattr(_dem, "DomainIndex", None)
+
+
+def _use_rust(evaluator: str | None) -> bool:
+    """Whether ``evaluator`` (None: ``gravelbed.surrogate.DEFAULT_EVALUATOR``; "auto", "rust" or "numpy",
+    as for the network) picks the Rust search; "rust" without the extension is a RuntimeError."""
+    from gravelbed import surrogate
+
+    name = surrogate.DEFAULT_EVALUATOR if evaluator is None else evaluator
+    if name not in surrogate.EVALUATORS:
+        raise ValueError(f"evaluator must be one of {surrogate.EVALUATORS}, got {name!r}")
+    if name == "numpy":
+        return False
+    if _rust_domain_index() is None:
+        if name == "rust":
+            raise RuntimeError("evaluator='rust' needs gravelbed._dem with DomainIndex (build the extension)")
+        return False
+    return True
 
 
 @dataclass(frozen=True)
@@ -72,10 +108,26 @@ class ApplicabilityDomain:
         lo, hi = X.min(axis=0) - sl, X.max(axis=0) + sl
         return cls(lo, hi, mean, scale, Z, float(np.quantile(d, quantile)), quantile)
 
-    def check(self, M: np.ndarray) -> dict[str, np.ndarray]:
+    @functools.cached_property
+    def _index(self):
+        """The Rust index of this domain (built once, on first use): principal-axis bounds and leaves
+        of ≤ 8 training rows, so that a row's exact nearest distance needs a fraction of the rows."""
+        cls = _rust_domain_index()
+        return cls(self.points, self.mean, self.scale, self.lo, self.hi, self.threshold)
+
+    def check(
+        self, M: np.ndarray, evaluator: str | None = None, threads: int | None = None
+    ) -> dict[str, np.ndarray]:
         """Per row of raw inputs M (n, p): ``in_range``, ``distance`` (to the nearest training row,
-        standardised), ``inside`` (both tests pass) and ``widen`` (≥ 1, the interval factor)."""
+        standardised), ``inside`` (both tests pass) and ``widen`` (≥ 1, the interval factor).
+
+        ``evaluator`` ("auto", "rust", "numpy"; None: ``gravelbed.surrogate.DEFAULT_EVALUATOR``) picks
+        the Rust search (exact, pruned; ``threads`` workers, None = all cores, the same bits for any
+        count) or the numpy reference (brute force); they agree to ~1e-15 (tested)."""
         M = np.asarray(M, dtype=np.float64)
+        if M.ndim == 2 and M.shape[1] == self.points.shape[1] and _use_rust(evaluator):
+            in_range, dist, inside, widen = self._index.check(M, threads=threads)
+            return {"in_range": in_range, "distance": dist, "inside": inside, "widen": widen}
         tol = 1e-9 + 1e-9 * np.abs(self.hi - self.lo)
         in_range = np.all((M >= self.lo - tol) & (M <= self.hi + tol), axis=1)
         Z = (M - self.mean) / self.scale
