@@ -557,9 +557,8 @@ class PortableModel:
         M = _as_matrix(X, self.features)
         stats = None
         if validate:
-            stats = _check_values(
-                M, self.features, self._fraction_idx, self.fraction_sum_tolerance, self.evaluator, self.threads
-            )
+            tol = self.fraction_sum_tolerance
+            stats = _check_values(M, self.features, self._fraction_idx, tol, self.evaluator, self.threads)
         return M, stats
 
     def _range_tol(self) -> np.ndarray:

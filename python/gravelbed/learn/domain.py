@@ -38,7 +38,8 @@ def _nearest(Z: np.ndarray, T: np.ndarray, tt: np.ndarray) -> np.ndarray:
     out = np.empty(Z.shape[0])
     for s in range(0, Z.shape[0], _CHUNK):
         z = Z[s : s + _CHUNK]
-        d2 = (z * z).sum(axis=1)[:, None] + tt[None, :] - 2.0 * (z @ T.T)
+        with np.errstate(invalid="ignore"):  # inf rows give inf - inf here; they are set below
+            d2 = (z * z).sum(axis=1)[:, None] + tt[None, :] - 2.0 * (z @ T.T)
         j = np.argmin(np.where(np.isnan(d2), np.inf, d2), axis=1)
         out[s : s + _CHUNK] = np.sqrt(((z - T[j]) ** 2).sum(axis=1))
     bad = ~np.isfinite(Z).all(axis=1)

@@ -1,0 +1,185 @@
+//! The pruned nearest-training-row search of `DomainIndex` against brute force, its independence
+//! of threads, kernels and chunking (bitwise), and the one-pass input checks against a naive
+//! reading of their rules.
+use gravelbed_surrogate::{check_inputs, DomainIndex, InputProblem, Kernel};
+
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+}
+
+/// n training rows of p inputs on a few clusters in a `rank`-dimensional subspace (plus two
+/// constant inputs, like the shipped model's empty classes), and the index over them.
+fn domain(rng: &mut Rng, n: usize, p: usize, rank: usize) -> (Vec<f64>, DomainIndex) {
+    let basis: Vec<f64> = (0..rank * p).map(|_| rng.normal()).collect();
+    let centres: Vec<f64> = (0..4 * rank).map(|_| 3.0 * rng.normal()).collect();
+    let mut pts = vec![0.0; n * p];
+    for r in 0..n {
+        let c = r % 4;
+        for q in 0..rank {
+            let w = centres[c * rank + q] + rng.normal();
+            for i in 2..p {
+                pts[r * p + i] += w * basis[q * p + i];
+            }
+        }
+    }
+    let ones = vec![1.0; p];
+    let zeros = vec![0.0; p];
+    let ix = DomainIndex::new(
+        &pts,
+        [n, p],
+        &zeros,
+        &ones,
+        &vec![-1e9; p],
+        &vec![1e9; p],
+        2.0,
+    )
+    .expect("valid domain");
+    (pts, ix)
+}
+
+fn brute(pts: &[f64], p: usize, z: &[f64]) -> f64 {
+    pts.chunks_exact(p)
+        .map(|t| t.iter().zip(z).map(|(a, b)| (a - b) * (a - b)).sum::<f64>())
+        .fold(f64::INFINITY, f64::min)
+        .sqrt()
+}
+
+#[test]
+fn pruned_search_finds_the_brute_force_nearest_distance() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    for (n, p, rank) in [
+        (1, 3, 1),
+        (7, 5, 2),
+        (238, 18, 9),
+        (300, 12, 3),
+        (500, 18, 18),
+    ] {
+        let (pts, ix) = domain(&mut rng, n, p, rank);
+        assert!(ix.dims() <= rank.max(1), "dims {} rank {rank}", ix.dims());
+        // queries: training rows, points near them, far points
+        let mut x = Vec::new();
+        for q in 0..600 {
+            let r = q % n;
+            let s = [0.0, 0.3, 3.0, 30.0][q % 4];
+            x.extend(pts[r * p..(r + 1) * p].iter().map(|v| v + s * rng.normal()));
+        }
+        let got = ix.check(&x).expect("check").distance;
+        let (d, st) = ix.search_stats(&x).expect("stats");
+        for (q, z) in x.chunks_exact(p).enumerate() {
+            let want = brute(&pts, p, z);
+            assert!(
+                (got[q] - want).abs() <= 1e-12 * want.max(1.0),
+                "n {n} p {p} row {q}: {} vs {want}",
+                got[q]
+            );
+            assert_eq!(got[q].to_bits(), d[q].to_bits());
+        }
+        if n >= 238 && rank < p {
+            assert!(
+                (st.bounds as f64) < 0.6 * (n as f64) * (st.rows as f64),
+                "{st:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn same_bits_for_every_thread_count_kernel_and_chunking() {
+    let mut rng = Rng(42);
+    let (pts, ix) = domain(&mut rng, 238, 18, 9);
+    let mut x: Vec<f64> = (0..5000 * 18)
+        .map(|i| pts[i % pts.len()] + rng.normal())
+        .collect();
+    x[7 * 18 + 3] = f64::NAN;
+    x[9 * 18] = f64::INFINITY;
+    let reference = ix
+        .check_with(Kernel::Portable, false, &x)
+        .expect("portable");
+    assert!(reference.distance[7].is_nan() && reference.distance[9] == f64::INFINITY);
+    let bits = |v: &[f64]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+    for threads in [1, 2, 3, 8] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        for kernel in Kernel::available() {
+            let got = pool
+                .install(|| ix.check_with(kernel, true, &x))
+                .expect("check");
+            assert_eq!(
+                bits(&got.distance),
+                bits(&reference.distance),
+                "{threads} {kernel:?}"
+            );
+            assert_eq!(got.inside, reference.inside);
+        }
+    }
+    let one = ix.check(&x[1234 * 18..1235 * 18]).expect("one row");
+    assert_eq!(
+        one.distance[0].to_bits(),
+        reference.distance[1234].to_bits()
+    );
+}
+
+#[test]
+fn input_checks_report_the_first_problem_in_reference_order() {
+    let p = 4;
+    let frac = [1usize, 2, 3];
+    let n = 20_000;
+    let mut x = vec![0.0; n * p];
+    for r in 0..n {
+        x[r * p..(r + 1) * p].copy_from_slice(&[r as f64, 0.2, 0.3, 0.5]);
+    }
+    let ok = check_inputs(&x, p, &frac, 1e-3, true).expect("ok");
+    assert_eq!(ok.problem, None);
+    assert_eq!(ok.col_min, vec![0.0, 0.2, 0.3, 0.5]);
+    assert_eq!(ok.col_max, vec![(n - 1) as f64, 0.2, 0.3, 0.5]);
+    // sums off in two rows far apart (different parallel chunks): the first is reported, both counted
+    x[15_000 * p + 1] = 0.3;
+    x[9_000 * p + 2] = 0.4;
+    let s = check_inputs(&x, p, &frac, 1e-3, true).expect("sum");
+    assert_eq!(s, check_inputs(&x, p, &frac, 1e-3, false).expect("serial"));
+    assert!(
+        matches!(
+            s.problem,
+            Some(InputProblem::Sum {
+                row: 9000,
+                count: 2,
+                ..
+            })
+        ),
+        "{s:?}"
+    );
+    // a negative fraction outranks the sums, a non-finite value outranks both
+    x[12_000 * p + 3] = -0.1;
+    let s = check_inputs(&x, p, &frac, 1e-3, true).expect("negative");
+    assert_eq!(
+        s.problem,
+        Some(InputProblem::Negative {
+            row: 12_000,
+            frac: 2,
+            value: -0.1
+        })
+    );
+    x[19_000 * p] = f64::NAN;
+    let s = check_inputs(&x, p, &frac, 1e-3, true).expect("nan");
+    assert_eq!(
+        s.problem,
+        Some(InputProblem::NonFinite {
+            row: 19_000,
+            col: 0
+        })
+    );
+    assert!(check_inputs(&x, p, &[4], 1e-3, true).is_err());
+    assert!(check_inputs(&x[..5], p, &frac, 1e-3, true).is_err());
+}
