@@ -14,7 +14,13 @@
    (12 inputs, 16 hidden units, K = 5). Each figure is the best of ``--repeat`` runs, as a
    wall-clock rate and as a rate per CPU-second of this process (all its threads): on a shared,
    loaded machine the CPU-time rate is the fairer one; the load average is printed.
-2. Time to train all eight datasets (paper: about 4 h each), with the paper's single network and
+2. The shipped sample-level model (v2, ``--shipped``, on by default): end to end ``predict`` on rows
+   resampled from its training inputs and on mixtures of two training GSDs, for numpy and Rust in the
+   same run: the network alone (``validate=False, warn=False``), + the input checks (``validate=True,
+   warn=False``), + the range and applicability-domain checks (``predict(X)``); rows/s wall-clock and
+   per CPU-second, with the load average; and the pruning of the Rust domain search (subspace bounds
+   and exact distances per row against brute force's one distance per training row).
+3. Time to train all eight datasets (paper: about 4 h each), with the paper's single network and
    with the K = 5 ensemble used by ``gravelbed train``. Without ``--datasets`` the datasets are
    toy tables with the paper's sizes (500 z-planes, 800 x-planes; classifications 1 and 2).
 """
@@ -130,6 +136,54 @@ def bench_throughput(rows: int, repeat: int) -> list[dict]:
     return out
 
 
+def _mixtures(X: np.ndarray, n: int, seed: int = 1) -> np.ndarray:
+    """n convex mixtures of two training rows (valid GSDs between the training ones; most lie inside
+    the domain, at a nonzero distance), the protocol drawn anew."""
+    rs = np.random.RandomState(seed)
+    a, b = X[rs.randint(0, len(X), n)], X[rs.randint(0, len(X), n)]
+    lam = rs.uniform(0.0, 1.0, (n, 1))
+    q = lam * a + (1.0 - lam) * b
+    q[:, -1] = rs.randint(0, 2, n)
+    return np.ascontiguousarray(q)
+
+
+def bench_shipped(rows: int, repeat: int) -> list[dict]:
+    """End-to-end prediction of the shipped model (see the module documentation, 2.)."""
+    m = S.load_shipped_model()
+    D = m.domain
+    X = D.points * D.scale + D.mean
+    out = []
+    for name, M in (("training rows", _rows_like(X, rows)), ("mixtures", _mixtures(X, rows))):
+        r: dict = {"rows": name, "n": rows}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for ev in ("numpy", "rust"):
+                for stage, (validate, warn) in (
+                    ("network", (False, False)),
+                    ("checks", (True, False)),
+                    ("domain", (True, True)),
+                ):
+                    m.evaluator, m.threads = ev, (1 if ev == "numpy" else None)
+                    n = rows if ev == "rust" or stage != "domain" else max(rows // 20, 1)
+                    Mn = M[:n]
+                    w, c = _both(
+                        lambda Mn=Mn, v=validate, wn=warn: m.predict(Mn, validate=v, warn=wn), repeat
+                    )
+                    r[f"{ev}_{stage}_per_s"] = n / w
+                    r[f"{ev}_{stage}_per_cpu_s"] = n / c
+            m.evaluator = m.threads = None
+            ref = D.check(M[: rows // 20], evaluator="numpy")["distance"]
+            got = D.check(M[: rows // 20], evaluator="rust")["distance"]
+        r["max_rel_diff_distance"] = float(np.max(np.abs(got - ref) / np.maximum(ref, 1.0)))
+        _, st = D._index.search_stats(M[: min(rows, 200_000)])
+        r["bounds_per_row"] = st["bounds"] / st["rows"]
+        r["exact_per_row"] = st["exact"] / st["rows"]
+        r["leaves_visited_per_row"] = st["leaves_visited"] / st["rows"]
+        r["training_rows"], r["subspace_dims"], r["leaves"] = D._index.points, D._index.dims, D._index.leaves
+        out.append(r)
+    return out
+
+
 def bench_training(paths: list[str] | None, ensembles=(1, 5)) -> list[dict]:
     tmp = None
     if not paths:
@@ -190,6 +244,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--datasets", nargs="*", help="dataset Parquet files (globs allowed)")
     ap.add_argument("--skip-training", action="store_true")
+    ap.add_argument("--only-shipped", action="store_true", help="only the shipped-model benchmark (2.)")
     ap.add_argument("--json", help="write the results here")
     a = ap.parse_args(argv)
     paths = sorted({p for g in (a.datasets or []) for p in glob.glob(g)}) or None
@@ -203,7 +258,8 @@ def main(argv=None) -> dict:
             "rust_kernel": _kernel(),
             "nice": os.nice(0),
         },  # fmt: skip
-        "throughput": bench_throughput(a.rows, a.repeat),
+        "throughput": [] if a.only_shipped else bench_throughput(a.rows, a.repeat),
+        "shipped": bench_shipped(a.rows, a.repeat),
     }
     load1 = os.getloadavg()
     res["machine"]["load_average_before_after"] = [load0, load1]
@@ -227,8 +283,26 @@ def main(argv=None) -> dict:
             f"  {r['rust_vs_numpy_wall']:4.1f} ({r['rust_vs_numpy_cpu']:.1f})"
             f"  {r['rust_vs_sklearn_wall']:5.1f} ({r['rust_vs_sklearn_cpu']:.1f})"
         )
-    worst = max(r["max_abs_diff_rust_vs_sklearn"] for r in res["throughput"])
-    print(f"max |Rust - scikit-learn| over all rows and networks: {worst:.1e}")
+    if res["throughput"]:
+        worst = max(r["max_abs_diff_rust_vs_sklearn"] for r in res["throughput"])
+        print(f"max |Rust - scikit-learn| over all rows and networks: {worst:.1e}")
+    print("shipped model v2, predict() rows/s wall-clock (per CPU-second); numpy one thread, Rust all cores;")
+    print("numpy + domain timed on 1/20 of the rows")
+    stages = ("network", "checks", "domain")
+    print(f"{'rows':<14} " + " ".join(f"{e + ' ' + s_:>22}" for e in ("numpy", "Rust") for s_ in stages))
+    for r in res["shipped"]:
+        cells = " ".join(
+            f"{r[f'{e}_{s_}_per_s']:>10.3g} ({r[f'{e}_{s_}_per_cpu_s']:.3g})"
+            for e in ("numpy", "rust")
+            for s_ in stages
+        )
+        print(f"{r['rows']:<14} {cells}")
+        print(
+            f"{'':<14} domain search: {r['bounds_per_row']:.1f} subspace bounds ({r['subspace_dims']} dims) "
+            f"+ {r['exact_per_row']:.2f} exact distances per row ({r['leaves_visited_per_row']:.1f} of "
+            f"{r['leaves']} leaves) vs {r['training_rows']} for brute force; max rel. diff of the distance "
+            f"Rust vs numpy {r['max_rel_diff_distance']:.1e}"
+        )
     if not a.skip_training:
         res["training"] = bench_training(paths)
         for t in res["training"]:
