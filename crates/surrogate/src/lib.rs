@@ -24,6 +24,10 @@
 //!   needed and the library runs on any x86-64 (and any other architecture, portably);
 //! * row chunks of [`CHUNK_ROWS`] run in parallel on the current rayon pool.
 //!
+//! The crate also holds the checks that run on every prediction of a sample-level model: the
+//! one-pass input checks ([`checks`]) and the applicability domain's exact, pruned
+//! nearest-training-row distance ([`domain`]).
+//!
 //! Determinism: every row is computed by the same sequence of IEEE-754 operations (Rust never
 //! fuses a multiply and an add into an FMA on its own, nor reorders floating-point sums), with no
 //! operation mixing rows. The result of a row is therefore bit-identical whatever the chunking,
