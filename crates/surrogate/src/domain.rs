@@ -23,7 +23,7 @@
 //!
 //! Rows are independent (no operation mixes rows) and are computed by the same IEEE operations
 //! (no FMA), so results are bit-identical for any thread count and chunking, and for every
-//! [`Kernel`](crate::Kernel) the search is compiled for.
+//! [`Kernel`] the search is compiled for.
 
 use crate::{EvalError, Kernel};
 use rayon::prelude::*;
