@@ -123,8 +123,10 @@ const AXIS_MASK: u64 = (1 << AXIS_BITS) - 1;
 /// Cell sizes are made this much (relative) larger than strictly needed, so that rounding in
 /// `(x − lo) / s` can never put two interacting grains of one level two cells apart.
 const SAFETY: f64 = 1e-6;
-/// Sorted particles per parallel task (fixed: the output does not depend on it anyway).
-const CHUNK: usize = 1024;
+/// Sorted particles per parallel task of the search (fixed: the output does not depend on it,
+/// rows are sorted after the scatter). 256, not 1024: a 1000-grain bed was one task, so its
+/// whole search (11 % of the instructions of a uniform pour window) ran on one thread.
+const CHUNK: usize = 256;
 const EMPTY: u64 = u64::MAX;
 /// A coarser level with at most this many grains is tested grain by grain, not cell by cell.
 const FEW: usize = 8;
@@ -391,12 +393,22 @@ impl NeighborGrid {
         // positions and radii gathered in cell order: the search then reads memory sequentially
         // whatever the order of the caller's particles
         self.spos.resize(n, [0.0; 4]);
+        // the per-row pair counters are zeroed in the same parallel region (one region less
+        // per build: each costs a wake-up of the other threads)
+        if self.cursor.len() < n {
+            self.cursor.resize_with(n, || AtomicUsize::new(0));
+        }
         {
             let entries = &self.entries;
-            self.spos.par_iter_mut().enumerate().for_each(|(p, s)| {
-                let i = entries[p].1 as usize;
-                *s = [pos[i][0], pos[i][1], pos[i][2], radius[i]];
-            });
+            self.spos
+                .par_iter_mut()
+                .zip(self.cursor[..n].par_iter())
+                .enumerate()
+                .for_each(|(p, (s, c))| {
+                    let i = entries[p].1 as usize;
+                    *s = [pos[i][0], pos[i][1], pos[i][2], radius[i]];
+                    c.store(0, Ordering::Relaxed);
+                });
         }
         self.lo = lo;
         self.inv = inv;
@@ -461,13 +473,7 @@ impl NeighborGrid {
         }
 
         // --- CSR: count, prefix sum, scatter, sort rows -----------------------------------
-        if self.cursor.len() < n {
-            self.cursor.resize_with(n, || AtomicUsize::new(0));
-        }
         let cursor = &self.cursor[..n];
-        cursor
-            .par_iter()
-            .for_each(|c| c.store(0, Ordering::Relaxed));
         chunk_pairs[..nchunks].par_iter().for_each(|v| {
             for &(i, _) in v {
                 cursor[i as usize].fetch_add(1, Ordering::Relaxed);

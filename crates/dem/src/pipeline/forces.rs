@@ -11,8 +11,43 @@ use crate::particles::ParticleSet;
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// Owner particles per task of the pair pass.
-const OWNER_BLOCK: usize = 256;
+/// Smallest work of one pair-pass task, in owner rows + pairs (a touching pair is ~280
+/// instructions, a row or a pair out of reach ~25): keeps the per-task overhead (a rayon job,
+/// the pass set-up) below ~1 % of the task.
+const PAIR_BLOCK_MIN_WORK: usize = 384;
+/// Pair-pass tasks per force evaluation at most (beyond the minimum work): enough for work
+/// stealing to even out the threads when the pairs are unevenly spread over the owners.
+const PAIR_BLOCKS: usize = 64;
+
+/// Start of each pair-pass block of owners (`starts[b]..starts[b + 1]`), cut where the work
+/// `i + offsets[i]` (owner rows + pairs before row i) crosses multiples of the target, so that
+/// blocks carry about equal work also in a pour whose lower grains have all the pairs (fixed
+/// 256-owner blocks gave a 1000-grain pour 4 tasks of very unequal cost). Depends only on the
+/// list, never on the thread count; the results do not depend on the blocks at all (each
+/// owner's row is summed in its own order, the counters and worst contacts merge exactly).
+fn pair_blocks(offsets: &[usize], rows: usize, n: usize, starts: &mut Vec<usize>) {
+    let np = offsets[rows];
+    let work = |i: usize| i + offsets[i.min(rows)];
+    let target = ((n + np) / PAIR_BLOCKS).max(PAIR_BLOCK_MIN_WORK);
+    starts.clear();
+    starts.push(0);
+    let mut lo = 0;
+    while lo < n {
+        let want = work(lo) + target;
+        // first owner whose work reaches `want` (at least one owner per block)
+        let (mut a, mut b) = (lo + 1, n);
+        while a < b {
+            let mid = a + (b - a) / 2;
+            if work(mid) >= want {
+                b = mid;
+            } else {
+                a = mid + 1;
+            }
+        }
+        lo = a;
+        starts.push(lo);
+    }
+}
 
 /// True when the CPU has AVX2 (checked once per force evaluation; cached by std).
 #[inline]
@@ -137,26 +172,33 @@ impl Simulation {
         let offsets = &self.pairs.offsets;
         let rows = offsets.len() - 1;
         let n = x.len();
-        let mut blocks = Vec::with_capacity(n.div_ceil(OWNER_BLOCK));
+        let mut starts = std::mem::take(&mut self.block_starts);
+        pair_blocks(offsets, rows, n, &mut starts);
+        let mut blocks = Vec::with_capacity(starts.len());
         {
+            let mut rest_f = &mut f[..];
+            let mut rest_t = &mut torque[..];
             let mut rest_out = &mut self.pair_out[..];
             let mut rest_h = &mut self.shear[..];
             let mut rest_r = &mut self.roll[..];
-            let mut lo = 0;
-            while lo < n {
-                let hi = (lo + OWNER_BLOCK).min(n);
+            for w in starts.windows(2) {
+                let (lo, hi) = (w[0], w[1]);
                 let len = offsets[hi.min(rows)] - offsets[lo.min(rows)];
+                let (fb, rf) = std::mem::take(&mut rest_f).split_at_mut(hi - lo);
+                let (tb, rt) = std::mem::take(&mut rest_t).split_at_mut(hi - lo);
                 let (o, ro) = std::mem::take(&mut rest_out).split_at_mut(len);
                 let (h, rh) = std::mem::take(&mut rest_h).split_at_mut(len);
                 let len_r = len.min(rest_r.len()); // rest_r is empty unless epsd
                 let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len_r);
+                rest_f = rf;
+                rest_t = rt;
                 rest_out = ro;
                 rest_h = rh;
                 rest_r = rr;
-                blocks.push((lo, hi, o, h, r));
-                lo = hi;
+                blocks.push((lo, hi, fb, tb, o, h, r));
             }
         }
+        self.block_starts = starts;
         let pass = PairPass {
             x,
             v,
@@ -175,11 +217,9 @@ impl Simulation {
             per: self.periodic,
             avx2: avx2_available(),
         };
-        let (n_contacts, worst_pair) = f
-            .par_chunks_mut(OWNER_BLOCK)
-            .zip(torque.par_chunks_mut(OWNER_BLOCK))
-            .zip(blocks.into_par_iter())
-            .map(|((fb, tb), (lo, hi, outs, hs, hr))| pass.block(lo, hi, fb, tb, outs, hs, hr))
+        let (n_contacts, worst_pair) = blocks
+            .into_par_iter()
+            .map(|(lo, hi, fb, tb, outs, hs, hr)| pass.block(lo, hi, fb, tb, outs, hs, hr))
             .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
 
         let t_gather = Instant::now();

@@ -13,8 +13,10 @@
 //! spare arrays swapped in at the next step; on a failing step the state is left exactly as
 //! the unfused sequence leaves it): one pass over the particles less per step, same bits.
 //!
-//! Cost structure (steps 4–5 dominate): both force passes run over fixed blocks of particles,
-//! one rayon task per block with a plain loop inside (`PairPass`, `GatherPass`); the pair loop
+//! Cost structure (steps 4–5 dominate): both force passes run over blocks of particles, one
+//! rayon task per block with a plain loop inside (`PairPass` over blocks of about equal work,
+//! owner rows + pairs; `GatherPass` over 128 grains), so that work stealing evens out the
+//! threads on small beds too; the results never depend on the blocks. The pair loop
 //! is monomorphised on the rolling model and history switch, and both passes have an AVX2 build
 //! chosen at run time (the same IEEE operations in the same order, hence the same bits; AVX2
 //! only saves register copies). The wall loop skips particles that were farther than skin/2
@@ -79,6 +81,8 @@ pub struct Simulation {
     rev_offsets: Vec<usize>,
     rev_pairs: Vec<u32>,
     pair_out: Vec<PairForce>,
+    /// Owner starts of the pair-pass blocks of the current evaluation (reused buffer).
+    block_starts: Vec<usize>,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
     /// epsd rolling-torque history of each pair; empty for the other rolling models, which
@@ -193,6 +197,7 @@ impl Simulation {
             rev_offsets: Vec::new(),
             rev_pairs: Vec::new(),
             pair_out: Vec::new(),
+            block_starts: Vec::new(),
             shear,
             roll,
             spare_pairs: PairList::new(),
