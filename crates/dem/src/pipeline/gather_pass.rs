@@ -6,14 +6,17 @@ use super::checks::contact_severity;
 use super::forces::Worst;
 use super::pair_pass::PairForce;
 use super::sub;
+use crate::config::RollingModel;
 use crate::contact::{self, ContactHistory, ContactInput, ContactSettings};
 use crate::fluid;
 use crate::material::MaterialTable;
 use crate::periodic::Periodic;
 use crate::walls::EscapeTest;
 
-/// Particles per task of the gather (+ walls + final kick) pass.
-pub(super) const GATHER_BLOCK: usize = 256;
+/// Particles per task of the gather (+ walls + final kick) pass: 128 (was 256) gives a
+/// 1000-grain bed 8 tasks, so that work stealing can even out grains near walls (several wall
+/// contacts) against grains in the interior.
+pub(super) const GATHER_BLOCK: usize = 128;
 
 /// Read-only inputs of the per-particle pass (body forces, reverse pairs, walls, final kick).
 pub(super) struct GatherPass<'a> {
@@ -141,9 +144,96 @@ impl GatherPass<'_> {
     /// `fa`, `ta`, histories `wh` and the history mask updated; returns (largest overlap /
     /// radius, touching walls) when it touches a wall. Only the walls with a bit in `cand` are
     /// visited (the others neither touch nor hold a history: nothing to do for them).
-    #[inline(never)]
+    ///
+    /// Dispatches to a copy monomorphised on the rolling model and the history switch, in an
+    /// AVX2 build when the CPU has it (as the pair pass): the wall law was a plain SSE2
+    /// function with run-time model branches, ~440 instructions per wall contact against
+    /// ~290 per pair contact, and 16 % of a settled 1000-grain bed. Same operations in the
+    /// same order, hence the same bits.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn walls_of(
+        &self,
+        xr: [f64; 3],
+        ri: f64,
+        mi: f64,
+        mati: u32,
+        v_i: [f64; 3],
+        w_i: [f64; 3],
+        wh: &mut [ContactHistory],
+        mask: &mut u8,
+        fa: &mut [f64; 3],
+        ta: &mut [f64; 3],
+        cand: u8,
+    ) -> Option<(f64, f64, usize)> {
+        macro_rules! go {
+            ($r:literal, $u:literal) => {{
+                #[cfg(target_arch = "x86_64")]
+                if self.avx2 {
+                    // SAFETY: AVX2 presence was checked at run time (avx2_available).
+                    return unsafe {
+                        self.walls_avx2::<$r, $u>(
+                            xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand,
+                        )
+                    };
+                }
+                self.walls_plain::<$r, $u>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
+            }};
+        }
+        match (self.settings.rolling, self.settings.update_history) {
+            (RollingModel::None, true) => go!(0, true),
+            (RollingModel::None, false) => go!(0, false),
+            (RollingModel::Cdt, true) => go!(1, true),
+            (RollingModel::Cdt, false) => go!(1, false),
+            (RollingModel::Epsd, true) => go!(2, true),
+            (RollingModel::Epsd, false) => go!(2, false),
+        }
+    }
+
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn walls_plain<const ROLL: u8, const UPDATE: bool>(
+        &self,
+        xr: [f64; 3],
+        ri: f64,
+        mi: f64,
+        mati: u32,
+        v_i: [f64; 3],
+        w_i: [f64; 3],
+        wh: &mut [ContactHistory],
+        mask: &mut u8,
+        fa: &mut [f64; 3],
+        ta: &mut [f64; 3],
+        cand: u8,
+    ) -> Option<(f64, f64, usize)> {
+        self.walls_impl::<ROLL, UPDATE>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(never)]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn walls_avx2<const ROLL: u8, const UPDATE: bool>(
+        &self,
+        xr: [f64; 3],
+        ri: f64,
+        mi: f64,
+        mati: u32,
+        v_i: [f64; 3],
+        w_i: [f64; 3],
+        wh: &mut [ContactHistory],
+        mask: &mut u8,
+        fa: &mut [f64; 3],
+        ta: &mut [f64; 3],
+        cand: u8,
+    ) -> Option<(f64, f64, usize)> {
+        self.walls_impl::<ROLL, UPDATE>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
+    }
+
+    /// ROLL: 0 none, 1 cdt, 2 epsd (must match `settings`); UPDATE = settings.update_history.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn walls_impl<const ROLL: u8, const UPDATE: bool>(
         &self,
         xr: [f64; 3],
         ri: f64,
@@ -189,8 +279,16 @@ impl GatherPass<'_> {
                         roll_lever: c_i,
                     };
                     let pc = self.table.get(mati, self.wm);
-                    let o =
-                        contact::evaluate(pc, &self.settings, &input, &mut h.shear, &mut h.roll);
+                    let settings = ContactSettings {
+                        rolling: match ROLL {
+                            0 => RollingModel::None,
+                            1 => RollingModel::Cdt,
+                            _ => RollingModel::Epsd,
+                        },
+                        update_history: UPDATE,
+                        ..self.settings
+                    };
+                    let o = contact::evaluate(pc, &settings, &input, &mut h.shear, &mut h.roll);
                     for d in 0..3 {
                         fa[d] += o.force_i[d];
                         ta[d] += o.torque_i[d];
