@@ -33,14 +33,14 @@ BEDS="1000:3000 2000:2000 20000:300"
 
 prepare() {
     cd "$HERE"
-    nice -n 5 cargo build --release --example bed_speed -p gravelbed-dem
-    rm -rf /tmp/calm-wheel && nice -n 5 maturin build --release -o /tmp/calm-wheel -q
+    nice -n 10 cargo build --release --example bed_speed -p gravelbed-dem
+    rm -rf /tmp/calm-wheel && nice -n 10 maturin build --release -o /tmp/calm-wheel -q
     (cd /tmp/calm-wheel && unzip -o -q ./*.whl 'gravelbed/_dem.abi3.so' \
         && cp gravelbed/_dem.abi3.so "$HERE/python/gravelbed/")
     rm -rf "$MAIN_BUILD/src" && mkdir -p "$MAIN_BUILD/src"
     git -C "$MAIN" archive main | tar -x -C "$MAIN_BUILD/src"
     (cd "$MAIN_BUILD/src" && CARGO_TARGET_DIR="$MAIN_BUILD/target" \
-        nice -n 5 cargo build --release --example bed_speed -p gravelbed-dem)
+        nice -n 10 cargo build --release --example bed_speed -p gravelbed-dem)
     for nb in $BEDS; do
         "$THIS_BIN" "${nb%%:*}" 2 1 > /dev/null   # pours and caches the bed once
     done
