@@ -111,9 +111,9 @@ def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
 
 def test_help_facts_kept_in_the_cli_match_their_owners():
     from gravelbed import predictors, surrogate
+    from gravelbed.cli import _options as cli_options
     from gravelbed.cli import coupling, learn
-    from gravelbed.cli import porosity as cli_porosity
-    from gravelbed.cli.porosity import Layout, PercentileFit
+    from gravelbed.cli._options import Layout, PercentileFit
     from gravelbed.coupling import PREDICTOR_METHODS, SURROGATE_METHOD
     from gravelbed.learn import features
     from gravelbed.samples import LAYOUTS
@@ -124,9 +124,9 @@ def test_help_facts_kept_in_the_cli_match_their_owners():
     assert learn.IN_PACKING == surrogate.IN_PACKING
     assert coupling.PREDICTOR_METHODS == tuple(PREDICTOR_METHODS)
     assert coupling.SURROGATE_METHOD == SURROGATE_METHOD
-    assert cli_porosity.DEFAULT_FRICTION == features.DEFAULT_FRICTION
-    assert cli_porosity.PROTOCOLS == features.PROTOCOLS
-    assert cli_porosity.model_argument(None, False) == porosity.SHIPPED
+    assert cli_options.DEFAULT_FRICTION == features.DEFAULT_FRICTION
+    assert cli_options.PROTOCOLS == features.PROTOCOLS
+    assert cli_options.model_argument(None, False) == porosity.SHIPPED
     # the two methods of GrainSizeSample.from_percentiles
     assert [v.value for v in PercentileFit] == ["lognormal", "interpolate"]
 

@@ -8,7 +8,7 @@ import typer
 from rich.table import Table
 
 from ._app import app, guard, out_console
-from .porosity import FRICTION_HELP, PROTOCOL_HELP
+from ._options import Friction, Protocol
 
 #: the names ``--porosity-from`` takes: gravelbed.model_inputs.SURROGATE_METHOD (the default, the shipped
 #: sample-level surrogate) and PREDICTOR_METHODS (not imported here: numpy; tests/test_layering.py keeps the
@@ -28,8 +28,8 @@ def model_input_cmd(
         help=f"{SURROGATE_METHOD} (the shipped sample-level surrogate, default) | "
         f"{' | '.join(PREDICTOR_METHODS)} | MODEL.json (a gravelbed surrogate, either kind)",
     ),
-    friction: float | None = typer.Option(None, "--friction", help=FRICTION_HELP),  # noqa: B008
-    protocol: str | None = typer.Option(None, "--protocol", help=PROTOCOL_HELP),  # noqa: B008
+    friction: Friction = None,
+    protocol: Protocol = None,
     location: float | None = typer.Option(  # noqa: B008
         None,
         "--location",

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from ._app import app, err_console, guarded
 from ._app import out_console as console
-from .porosity import FRICTION_HELP, MODEL_HELP, PROTOCOL_HELP, Layout
+from ._options import Friction, Layout, ModelFile, Protocol
 
 #: gravelbed.surrogate.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
@@ -304,7 +304,7 @@ def evaluate_cmd(
 @app.command("predict")
 @guarded
 def predict_cmd(
-    model: Path | None = typer.Option(None, "--model", help=MODEL_HELP),  # noqa: B008
+    model: ModelFile = None,
     sample: Path | None = typer.Option(  # noqa: B008
         None,
         "--sample",
@@ -318,8 +318,8 @@ def predict_cmd(
         "through the given D50, as gravelbed porosity reads a percentile table)",
     ),
     layout: Layout = typer.Option(Layout.auto, "--layout", help="--sample: file layout (default: detect)"),  # noqa: B008
-    friction: float | None = typer.Option(None, "--friction", help=FRICTION_HELP),  # noqa: B008
-    protocol: str | None = typer.Option(None, "--protocol", help=PROTOCOL_HELP),  # noqa: B008
+    friction: Friction = None,
+    protocol: Protocol = None,
     fractions: str | None = typer.Option(  # noqa: B008
         None,
         "--fractions",

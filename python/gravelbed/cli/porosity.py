@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -11,55 +10,23 @@ from rich.markup import escape
 from rich.table import Table
 
 from ._app import app, guard, out_console
-
-
-class Layout(StrEnum):
-    """File layouts of ``gravelbed porosity --layout``: gravelbed.samples.LAYOUTS (not imported here: numpy;
-    tests/test_layering.py keeps the two equal)."""
-
-    auto = "auto"
-    sieve = "sieve"
-    finer = "finer"
-    classes = "classes"
-    diameters = "diameters"
-    percentiles = "percentiles"
-
-
-#: gravelbed.learn.features.DEFAULT_FRICTION and PROTOCOLS (not imported here: numpy; tests/test_layering.py
-#: keeps the copies equal): the packing factors of the shipped sample-level surrogate, shown in --help
-DEFAULT_FRICTION = 0.35
-PROTOCOLS = ("poured", "vibrated")
-
-#: help texts of the surrogate options shared by ``porosity``, ``report``, ``predict`` and ``model-input``
-MODEL_HELP = (
-    "surrogate model JSON, either kind (gravelbed train; default: the shipped sample-level model "
-    "porosity-sample-v2.json)"
+from ._options import (
+    N0,
+    Friction,
+    HeaderRow,
+    Layout,
+    Level,
+    ModelFile,
+    NoModel,
+    PercentileFit,
+    Percentiles,
+    Protocol,
+    SampleLayout,
+    Sheet,
+    SkipRows,
+    Temperature,
+    model_argument,
 )
-NO_MODEL_HELP = "the formulas only, no surrogate"
-FRICTION_HELP = (
-    f"grain friction coefficient, an input of a sample-level model (default {DEFAULT_FRICTION:g}; "
-    "accepted 0-10, outside the training range flagged)"
-)
-PROTOCOL_HELP = (
-    f"packing protocol, an input of a sample-level model: {' | '.join(PROTOCOLS)} (default poured)"
-)
-
-
-def model_argument(model: Path | None, no_model: bool) -> Any:
-    """The ``model`` argument of gravelbed.porosity for ``--model`` / ``--no-model``: the user's file,
-    None (formulas only) or "shipped" (gravelbed.porosity.SHIPPED, the default)."""
-    if model is not None and no_model:
-        raise ValueError("--model and --no-model: give one of them (--no-model: the formulas only)")
-    if no_model:
-        return None
-    return model if model is not None else "shipped"
-
-
-class PercentileFit(StrEnum):
-    """How a percentile table becomes a curve (:meth:`GrainSizeSample.from_percentiles`)."""
-
-    lognormal = "lognormal"
-    interpolate = "interpolate"
 
 
 def _short(method: str) -> str:
@@ -197,24 +164,14 @@ def porosity_cmd(
             "-o", "--output", help=".csv (one row per sample × method) or .xlsx (one sheet per table)"
         ),
     ],
-    model: Annotated[Path | None, typer.Option("--model", help=MODEL_HELP)] = None,
-    no_model: Annotated[bool, typer.Option("--no-model", help=NO_MODEL_HELP)] = False,
-    friction: Annotated[float | None, typer.Option("--friction", help=FRICTION_HELP)] = None,
-    protocol: Annotated[str | None, typer.Option("--protocol", help=PROTOCOL_HELP)] = None,
-    layout: Annotated[Layout, typer.Option("--layout", help="file layout (default: detect)")] = Layout.auto,
-    sheet: Annotated[
-        str | None,
-        typer.Option(
-            "--sheet", help="XLSX sheet name, 0-based index, or '*' for every sheet (default: the first)"
-        ),
-    ] = None,
-    header_row: Annotated[
-        int | None,
-        typer.Option("--header-row", help="row number (1-based) of the table's header (default: detect)"),
-    ] = None,
-    skip_rows: Annotated[
-        int | None, typer.Option("--skip-rows", help="rows above the header to skip (default: detect)")
-    ] = None,
+    model: ModelFile = None,
+    no_model: NoModel = False,
+    friction: Friction = None,
+    protocol: Protocol = None,
+    layout: SampleLayout = Layout.auto,
+    sheet: Sheet = None,
+    header_row: HeaderRow = None,
+    skip_rows: SkipRows = None,
     location: Annotated[
         float | None,
         typer.Option(
@@ -222,10 +179,8 @@ def porosity_cmd(
             help="plane location l (m) for a per-plane surrogate (--model); default: mid training range",
         ),
     ] = None,
-    level: Annotated[
-        float | None, typer.Option("--level", help="interval level (default: the model's)")
-    ] = None,
-    n0: Annotated[float, typer.Option("--n0", help="monosized porosity of the packing models")] = 0.36,
+    level: Level = None,
+    n0: N0 = 0.36,
     frings_p_mm: Annotated[
         list[float] | None,
         typer.Option(
@@ -234,12 +189,8 @@ def porosity_cmd(
             "(default: both readings of the sources, 5 and 0.5 mm)",
         ),
     ] = None,
-    temperature: Annotated[
-        float, typer.Option("--temperature", help="water temperature (°C) for the conductivity")
-    ] = 20.0,
-    percentile_fit: Annotated[
-        PercentileFit, typer.Option("--percentiles", help="how a percentile table becomes a curve")
-    ] = PercentileFit.lognormal,
+    temperature: Temperature = 20.0,
+    percentile_fit: Percentiles = PercentileFit.lognormal,
     json_out: Annotated[
         Path | None, typer.Option("--json", help="JSON to write (default: OUTPUT with .json)")
     ] = None,

@@ -8,16 +8,24 @@ from typing import Annotated
 import typer
 
 from ._app import app, guard, out_console
-from .porosity import (
-    FRICTION_HELP,
-    MODEL_HELP,
-    NO_MODEL_HELP,
-    PROTOCOL_HELP,
+from ._options import (
+    N0,
+    Friction,
+    HeaderRow,
     Layout,
+    Level,
+    ModelFile,
+    NoModel,
     PercentileFit,
-    _model_setting,
+    Percentiles,
+    Protocol,
+    SampleLayout,
+    Sheet,
+    SkipRows,
+    Temperature,
     model_argument,
 )
+from .porosity import _model_setting
 
 
 @app.command("report")
@@ -26,37 +34,21 @@ def report_cmd(
         list[Path], typer.Argument(help="CSV or XLSX files of grain-size samples (globs allowed)")
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="HTML page to write (.html)")],
-    model: Annotated[Path | None, typer.Option("--model", help=MODEL_HELP)] = None,
-    no_model: Annotated[bool, typer.Option("--no-model", help=NO_MODEL_HELP)] = False,
-    friction: Annotated[float | None, typer.Option("--friction", help=FRICTION_HELP)] = None,
-    protocol: Annotated[str | None, typer.Option("--protocol", help=PROTOCOL_HELP)] = None,
-    layout: Annotated[Layout, typer.Option("--layout", help="file layout (default: detect)")] = Layout.auto,
-    sheet: Annotated[
-        str | None,
-        typer.Option(
-            "--sheet", help="XLSX sheet name, 0-based index, or '*' for every sheet (default: the first)"
-        ),
-    ] = None,
-    header_row: Annotated[
-        int | None,
-        typer.Option("--header-row", help="row number (1-based) of the header (default: detect)"),
-    ] = None,
-    skip_rows: Annotated[
-        int | None, typer.Option("--skip-rows", help="rows above the header to skip (default: detect)")
-    ] = None,
+    model: ModelFile = None,
+    no_model: NoModel = False,
+    friction: Friction = None,
+    protocol: Protocol = None,
+    layout: SampleLayout = Layout.auto,
+    sheet: Sheet = None,
+    header_row: HeaderRow = None,
+    skip_rows: SkipRows = None,
     location: Annotated[
         float | None, typer.Option("--location", help="plane location l (m) for a per-plane surrogate")
     ] = None,
-    level: Annotated[
-        float | None, typer.Option("--level", help="interval level (default: the model's)")
-    ] = None,
-    n0: Annotated[float, typer.Option("--n0", help="monosized porosity of the packing models")] = 0.36,
-    temperature: Annotated[
-        float, typer.Option("--temperature", help="water temperature (°C) for the conductivity")
-    ] = 20.0,
-    percentile_fit: Annotated[
-        PercentileFit, typer.Option("--percentiles", help="how a percentile table becomes a curve")
-    ] = PercentileFit.lognormal,
+    level: Level = None,
+    n0: N0 = 0.36,
+    temperature: Temperature = 20.0,
+    percentile_fit: Percentiles = PercentileFit.lognormal,
     title: Annotated[str, typer.Option("--title", help="page title")] = "",
 ) -> None:
     """One self-contained HTML page: curves, statistics, porosity with spread and flags, conductivity."""
