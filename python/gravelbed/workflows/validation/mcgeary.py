@@ -16,7 +16,16 @@ mixture takes 143 s. ``scale="paper"`` builds the paper's
 geometry (days of CPU here).
 
 Case-2 (Navaratnam et al. 2018): uniform 8 mm gravel in water: the shipped example
-``examples/case2_navaratnam_flume_small.toml`` (a 12 x 12 cm window of the 78.1 x 32.9 cm flume).
+``examples/case2_navaratnam_flume_small.toml`` (a 12 x 12 cm window of the 78.1 x 32.9 cm flume), compared
+in :mod:`gravelbed.workflows.validation.navaratnam`.
+
+:func:`validate_mcgeary` is the case: run (or reuse, by scenario fingerprint) the mixtures and score their
+interior porosity, one coarse diameter D away from the side wall, the floor and the bed surface, against
+McGeary's stated values (the single-size packing and the binary limit). McGeary's values are bulk values
+of containers wide enough (>= about 10 shot diameters) for the wall layer to be negligible, while the small
+simulated cylinder is 4.5 D across, where the wall layer would dominate. The porosity up to the surface
+(which keeps fines left above the coarse skeleton, but also the half-empty rough top layer) and the
+whole-container value are reported alongside.
 
 All lengths in metres, masses in kg.
 """
@@ -24,8 +33,17 @@ All lengths in metres, masses in kg.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
 
 from ...scenario import Scenario
+from ..stages import run_or_reuse
+from ._shared import CaseResult, figure, md_table, write_csv, write_png
+from .references import ReferenceMissing, load_reference, provenance_md, score_table
 
 __all__ = [
     "MCGEARY_COARSE_D",
@@ -34,6 +52,7 @@ __all__ = [
     "MCGEARY_PROTOCOLS",
     "mcgeary_fractions",
     "mcgeary_scenario",
+    "validate_mcgeary",
 ]
 
 MCGEARY_COARSE_D = 0.010
@@ -161,3 +180,167 @@ def mcgeary_scenario(
         "output": {"snapshot": "snapshot.h5", "checkpoint_interval": 60.0},
     }
     return Scenario.from_dict(data, source=f"mcgeary_scenario(fine_fraction={fine_fraction}, scale={scale})")
+
+
+# ------------------------------------------------------------------------------------ the case
+
+
+def _mcgeary_measures(snap, d_coarse: float) -> dict[str, float]:
+    from ...sections import bulk_porosity
+
+    interior = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=d_coarse)
+    to_surface = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=0.0)
+    whole = bulk_porosity(snap, wall_margin=0.0, bottom_margin=0.0, top_margin=0.0)
+    return {
+        "porosity": interior["porosity"],
+        "porosity_to_surface": to_surface["porosity"],
+        "porosity_container": whole["porosity"],
+        "bed_height": interior["z_surface"],
+    }
+
+
+def _rotational(snap) -> np.ndarray:
+    """Per-grain I ω² (solid spheres, I = 0.4 m r²): twice the rotational kinetic energy (J)."""
+    return 0.4 * snap.masses * snap.radii**2 * (snap.angular_velocities**2).sum(axis=1)
+
+
+def validate_mcgeary(
+    report: Path,
+    search: Sequence[Path] = (),
+    fractions: Sequence[float] | None = None,
+    scale: str = "small",
+    friction: float = 0.35,
+    vibration_periods: int = 3,
+    final_settle: float = 1.0,
+    vibration_amplitude: float = 0.001,
+    vibration_period: float = 0.06,
+    progress_factory: Callable | None = None,
+    log=print,
+    reference_directory: Path | None = None,
+) -> CaseResult:
+    """Case-1: run (or reuse) the mixtures, measure their porosity, score against McGeary's values."""
+    paper = MCGEARY_PROTOCOLS["paper"]  # run folders of the paper's vibration keep their short names
+
+    ref = load_reference("mcgeary", reference_directory)
+    table = ref.require_table()
+    fr = list(fractions) if fractions is not None else mcgeary_fractions()
+    rows = []
+    runs = report / "runs" / "mcgeary"
+    for i, f in enumerate(fr):
+        scn = mcgeary_scenario(
+            f,
+            scale=scale,
+            friction=friction,
+            vibration_periods=vibration_periods,
+            final_settle=final_settle,
+            vibration_amplitude=vibration_amplitude,
+            vibration_period=vibration_period,
+        )
+        tag = f"f{f:.3f}_{scale}_mu{friction:g}_v{vibration_periods}" + (
+            "" if final_settle == 1.0 else f"_s{final_settle:g}"
+        )
+        if (vibration_amplitude, vibration_period) != (paper["amplitude"], paper["period"]):
+            tag += f"_A{vibration_amplitude * 1e6:.3g}um_T{vibration_period * 1e3:.3g}ms"
+        log(f"[{i + 1}/{len(fr)}] McGeary mixture, fine fraction {f:.3f}")
+        prog = progress_factory() if progress_factory else None
+        t0 = time.monotonic()
+        snap, path, reused = run_or_reuse(scn, runs / tag, search, prog, log)
+        log(f"    {len(snap)} grains, {time.monotonic() - t0:.0f} s" + (" (reused)" if reused else ""))
+        fine = snap.radii * 2 < 0.5 * (MCGEARY_COARSE_D + MCGEARY_FINE_D)
+        vf = float(np.sum(snap.radii[fine] ** 3) / np.sum(snap.radii**3))
+        row = {"fine_fraction": f, "fine_fraction_actual": vf, "n_coarse": int((~fine).sum())}
+        row["n_fine"] = int(fine.sum())
+        speed = np.linalg.norm(snap.velocities, axis=1)
+        # how settled the run ended: median speed of the fines (m/s), 0 when there are none
+        row["fine_speed_median"] = float(np.median(speed[fine])) if fine.any() else 0.0
+        # the default settle criterion on the final state (SettleStage.thresholds): did the run end at rest?
+        row["rms_speed"] = float(np.sqrt(np.mean(speed**2))) if len(speed) else 0.0
+        ke = 0.5 * float((snap.masses * speed**2 + _rotational(snap)).sum()) / max(len(snap), 1)
+        mean_mass = float(np.mean(snap.masses)) if len(snap) else 0.0
+        row["at_rest"] = scn.stages[-1].at_rest(mean_mass, ke, row["rms_speed"])
+        row.update(_mcgeary_measures(snap, MCGEARY_COARSE_D))
+        row["snapshot"] = str(path)
+        row["reused"] = reused
+        rows.append(row)
+    sim = pd.DataFrame(rows)
+    ref_f = table["fine_fraction"].to_numpy(float)
+    ref_n = table["porosity"].to_numpy(float)
+    sim["reference_porosity"] = np.nan
+    matched_sim, matched_ref = [], []
+    for f, n in zip(ref_f, ref_n, strict=True):
+        k = np.flatnonzero(np.isclose(sim["fine_fraction"].to_numpy(float), f, atol=1e-6))
+        if k.size:
+            sim.loc[k[0], "reference_porosity"] = n
+            matched_sim.append(float(sim.loc[k[0], "porosity"]))
+            matched_ref.append(n)
+    files = []
+    p_csv = report / "mcgeary.csv"
+    write_csv(sim, p_csv)
+    files.append(p_csv)
+    if not matched_ref:
+        raise ReferenceMissing(
+            "mcgeary: none of the simulated fine fractions matches a reference fraction "
+            f"({', '.join(f'{f:g}' for f in ref_f)}); include them in --fractions"
+        )
+    sc = score_table(
+        [
+            {
+                "case": "mcgeary",
+                "label": "bulk porosity vs fine fraction (stated values)",
+                "sim": matched_sim,
+                "ref": matched_ref,
+                "paper": "Case-1 McGeary",
+                "paper_n": "13 (Fig. 6c)",
+            }
+        ]
+    )
+    fig, (a0, a1) = figure(2)
+    x = sim["fine_fraction"]
+    a0.plot(x, sim["porosity"], "D-", color="#8b008b", ms=4, label="gravelbed: interior (compared)")
+    a0.plot(x, sim["porosity_to_surface"], "s:", color="#1f77b4", ms=3, label="gravelbed: up to the surface")
+    a0.plot(x, sim["porosity_container"], "^:", color="#2ca02c", ms=3, label="gravelbed: whole container")
+    a0.plot(ref_f, ref_n, "o", color="k", ms=7, mfc="none", label="McGeary (1961), stated values")
+    a0.set_xlabel("fine volume fraction")
+    a0.set_ylabel("porosity")
+    a0.set_title(f"Case-1, d/D = 0.14 ({scale} scale)")
+    a0.legend(fontsize=7)
+    from ...plots.parity import parity_axes
+
+    parity_axes(a1, matched_sim, matched_ref, "McGeary points")
+    p_png = report / "mcgeary.png"
+    write_png(fig, p_png)
+    files.append(p_png)
+    show = sim[
+        [
+            "fine_fraction",
+            "n_coarse",
+            "n_fine",
+            "porosity",
+            "porosity_to_surface",
+            "porosity_container",
+            "fine_speed_median",
+            "rms_speed",
+            "at_rest",
+        ]
+    ].copy()
+    show["McGeary"] = sim["reference_porosity"]
+    md = "\n\n".join(
+        [
+            "## Case-1: McGeary (1961) binary packing, d/D = 0.14",
+            provenance_md(ref),
+            f"Simulation: {len(fr)} mixtures, scale `{scale}`, friction {friction:g}, vibration "
+            f"{vibration_amplitude * 1e3:.4g} mm / {vibration_period:g} s for {vibration_periods} periods "
+            f"(peak {vibration_amplitude * (2 * np.pi / vibration_period) ** 2 / 9.81:.2g} g), "
+            "final settling "
+            f"at most {final_settle:g} s (`gravelbed.validation_cases.mcgeary_scenario`). "
+            "`porosity` = interior, one D from the side wall, the floor and the surface (the compared "
+            "value); `porosity_to_surface` = the same up to the surface; `porosity_container` = whole bed; "
+            "`fine_speed_median` = median speed of the fines at the end (m/s; mm/s or more: not at rest); "
+            "`rms_speed` = rms speed of all grains (m/s); `at_rest` = the default settle criterion holds "
+            "at the end (else the final settling reached its longest time).",
+            md_table(show),
+            md_table(sc.drop(columns=["case"])),
+            "R is not given for fewer than 3 points (it is ±1 by construction). Figure: `mcgeary.png`.",
+        ]
+    )
+    return CaseResult("mcgeary", sc, md, files)
