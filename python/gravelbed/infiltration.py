@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -351,34 +350,11 @@ def analyse_snapshot(snapshot, slabs: int = 20, fines_mm: float = 2.0) -> Infilt
 
 def profile_figure(results: dict[str, InfiltrationProfile], path) -> None:
     """Fine fraction and porosity vs depth below the gravel surface of one or more beds (label -> result),
-    with each bed's verdict in the legend; PNG/PDF by suffix, written atomically."""
-    import matplotlib
+    with each bed's verdict in the legend; .png/.pdf/.svg by suffix, written atomically. Drawn by
+    :func:`gravelbed.plots.paper.infiltration_profiles_figure`."""
+    from .plots.paper import infiltration_profiles_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from .io.atomic import atomic_write
-
-    fig, ax = plt.subplots(1, 2, figsize=(7.2, 4.4), sharey=True)
-    for label, res in results.items():
-        p = res.profile
-        text = f"{label}: {res.verdict} (I = {res.clogging_index:+.2f})"
-        (line,) = ax[0].plot(p["fine"], p["depth"] * 1e3, "o-", ms=4, label=text)
-        ax[1].plot(p["porosity"], p["depth"] * 1e3, "s-", ms=4, color=line.get_color())
-        for z in (res.layer, res.z_surface - res.z_floor - res.layer):
-            ax[0].axhline(z * 1e3, color=line.get_color(), lw=0.7, ls=":")
-    ax[0].set_xlabel("fine fraction of the solid (volume)")
-    ax[0].set_ylabel("depth below the gravel surface (mm)")
-    ax[1].set_xlabel("porosity")
-    ax[0].invert_yaxis()
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle("fine-fraction profiles (dotted: top and bottom gravel layers)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.07 + 0.035 * len(results), 1, 1))
-    fig.legend(*ax[0].get_legend_handles_labels(), loc="lower center", fontsize=8, frameon=False)
-    suffix = Path(path).suffix.lstrip(".") or "png"
-    atomic_write(path, lambda tmp: fig.savefig(tmp, format=suffix, dpi=130))
-    plt.close(fig)
+    infiltration_profiles_figure(results, path)
 
 
 # ---------------------------------------------------------------------------------------------------------
