@@ -41,10 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from .io.atomic import atomic_write_text
-from .io.hashing import file_sha256  # re-exported: its home is gravelbed.io.hashing
-from .learn.features import FRICTION_RANGE
-from .learn.schema import ModelFileError, validate_model_doc
+from ..io.atomic import atomic_write_text
+from ..io.hashing import file_sha256  # re-exported: its home is gravelbed.io.hashing
+from .features import FRICTION_RANGE
+from .schema import ModelFileError, validate_model_doc
 
 __all__ = [
     "FORMAT",
@@ -222,7 +222,7 @@ def rust_evaluator():
     global _rust_forward
     if _rust_forward is _RUST_UNSET:
         try:
-            from . import _dem
+            from .. import _dem
         except ImportError:
             _rust_forward = None
         else:
@@ -383,7 +383,7 @@ def _rust_check_inputs(evaluator: str | None):
     the extension has it, else None (the numpy checks)."""
     if _resolve_evaluator(evaluator) is None:
         return None
-    from . import _dem
+    from .. import _dem
 
     return getattr(_dem, "check_inputs", None)
 
@@ -499,7 +499,7 @@ class PortableModel:
         self.kind: str = str(doc.get("kind", "plane"))  # "plane": per-plane (in-packing); "sample": v2
         self.domain = None
         if doc.get("domain") is not None:
-            from .learn.domain import ApplicabilityDomain
+            from .domain import ApplicabilityDomain
 
             self.domain = ApplicabilityDomain.from_doc(doc["domain"])
         self.doc = doc
@@ -693,7 +693,7 @@ def load_model(path: str | os.PathLike) -> PortableModel:
 def shipped_model_path():
     """Path of the shipped sample-level model (package data ``gravelbed/data/models/``), the default of
     ``gravelbed porosity``, ``predict``, ``model-input``, ``report`` and the Python API."""
-    from .learn.campaign_training import shipped_model_path as _path
+    from .campaign_training import shipped_model_path as _path
 
     return _path()
 
@@ -715,7 +715,7 @@ def check_factors(friction: float | None = None, protocol: str | None = None) ->
     :data:`gravelbed.learn.features.DEFAULT_FRICTION`) a finite number in :data:`FRICTION_RANGE`,
     ``protocol`` (default ``"poured"``) one of :data:`gravelbed.learn.features.PROTOCOLS`. A bad value is
     a ValueError naming the option (``--friction``, ``--protocol``) and the allowed values."""
-    from .learn.features import DEFAULT_FRICTION, DEFAULT_PROTOCOL, PROTOCOLS
+    from .features import DEFAULT_FRICTION, DEFAULT_PROTOCOL, PROTOCOLS
 
     f = DEFAULT_FRICTION if friction is None else friction
     lo, hi = FRICTION_RANGE
@@ -732,7 +732,7 @@ def check_factors(friction: float | None = None, protocol: str | None = None) ->
 
 
 def _is_sample(x) -> bool:
-    from .grainsize import GrainSizeSample
+    from ..grainsize import GrainSizeSample
 
     return isinstance(x, GrainSizeSample)
 
@@ -748,7 +748,7 @@ def sample_model_inputs(
     ``friction`` / ``protocol`` (:func:`check_factors`: defaults 0.35 and poured). An array is returned
     as it is (it must hold every input in ``model.features`` order; ``friction``/``protocol`` are then
     refused, as they could not be applied)."""
-    from .learn.features import features_from_sample
+    from .features import features_from_sample
 
     samples = [X] if _is_sample(X) else None
     if samples is None and isinstance(X, (list, tuple)) and X and all(_is_sample(s) for s in X):
@@ -775,7 +775,7 @@ def sample_model_inputs(
     if "friction" in model.features and "friction" not in keys:
         cols["friction"] = np.full(n, fr)
     if "vibrated" in model.features and "vibrated" not in keys:
-        from .learn.features import PROTOCOLS
+        from .features import PROTOCOLS
 
         cols["vibrated"] = np.full(n, float(PROTOCOLS.index(pr)))
     return cols
@@ -1265,7 +1265,7 @@ def _holdout(n: int, frac: float, groups, rs: np.random.RandomState) -> np.ndarr
 def read_dataset(path: str | os.PathLike):
     """(DataFrame, meta) of a dataset Parquet file (via ``gravelbed.datasets.load_dataset``)."""
     try:
-        from .learn.datasets import load_dataset
+        from .datasets import load_dataset
     except ImportError:  # datasets.py not there yet: read the contract's layout directly
         import pandas as pd
         import pyarrow.parquet as pq
@@ -1312,7 +1312,7 @@ def split_indices(df, split: str = "paper", seed: int = 0, test_fraction: float 
                 "(build it from several: gravelbed dataset --bridging A --bridging B ...)"
             )
         try:  # the same by-packing split as gravelbed.datasets.combine
-            from .learn.datasets import split_by_run
+            from .datasets import split_by_run
         except ImportError:
             split_by_run = None
         if split_by_run is not None:
