@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -51,6 +52,8 @@ __all__ = [
     "split_by_run",
     "combine",
     "run_id_of",
+    "read_dataset",
+    "dataset_features",
 ]
 
 C1_EDGES_MM = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
@@ -303,3 +306,21 @@ def combine(paths: Sequence[str | Path], test_fraction: float = 0.2, seed: int =
     meta["run_ids"] = sorted(df["run_id"].unique().tolist())
     meta["provenance"] = [m.get("provenance") for m in metas]
     return df, meta
+
+
+def read_dataset(path: str | os.PathLike):
+    """(DataFrame, meta) of a dataset Parquet file (:func:`load_dataset`), as training reads it."""
+    return load_dataset(path)
+
+
+def dataset_features(df, meta: dict) -> tuple[list[str], list[str]]:
+    """(features, fraction_features) of a dataset: ``location`` first, then the class fractions."""
+    cols = list(meta.get("feature_columns") or [])
+    if not cols:
+        cols = [c for c in df.columns if c in ("fine", "coarse") or (c[:1] == "f" and c[1:].isdigit())]
+    fractions = [c for c in cols if c != "location"]
+    features = (["location"] if "location" in df.columns else []) + fractions
+    missing = [c for c in features if c not in df.columns]
+    if missing:
+        raise ValueError(f"dataset lacks feature column(s) {missing}")
+    return features, fractions
