@@ -3,7 +3,7 @@
 The package imports nothing heavy at start-up; these are loaded on first use:
 
 * ``gravelbed.predict_porosity(model, X)``: the surrogate's numpy-only prediction
-  (:func:`gravelbed.surrogate.predict_porosity`);
+  (:func:`gravelbed.learn.portable.predict_porosity`);
 * ``gravelbed.porosity_from_sieve(sizes_mm, retained, pan=...)``, ``gravelbed.porosity_from_percentiles(
   {16: ..., 50: ..., 84: ...})``, ``gravelbed.porosity_from_files("lab/*.xlsx")`` and
   ``gravelbed.predict_samples(samples)`` (or ``porosity_table``): every porosity formula (and the
@@ -18,7 +18,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 _LAZY = {
-    "predict_porosity": "gravelbed.surrogate",
+    "predict_porosity": "gravelbed.learn.portable",
     "porosity_from_sieve": "gravelbed.workflows.sample_porosity",
     "porosity_from_percentiles": "gravelbed.workflows.sample_porosity",
     "porosity_from_files": "gravelbed.workflows.sample_porosity",

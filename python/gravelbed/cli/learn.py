@@ -13,7 +13,7 @@ from ._app import app, err_console, guarded
 from ._app import out_console as console
 from .porosity import FRICTION_HELP, MODEL_HELP, PROTOCOL_HELP, Layout
 
-#: gravelbed.surrogate.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
+#: gravelbed.learn.portable.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
 
 #: default of ``baselines --cpm-k``: gravelbed.predictors.CPM_K_POURED (not imported here: numpy); a test
@@ -81,7 +81,7 @@ def train_cmd(
     if campaign is not None:
         _train_campaign(campaign, output, select, skill, ensemble, seed)
         return
-    from ..surrogate import train_dataset
+    from ..learn.training import train_dataset
 
     sizes = (2, 4, 6, 8, 12, 16) if cv else None
     est, rep = train_dataset(
@@ -165,7 +165,7 @@ def _print_skill(sk: dict) -> None:
 
 def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ensemble: int, seed: int) -> None:
     from ..learn.campaign_training import train_from_campaign
-    from ..surrogate import PortableModel
+    from ..learn.portable import PortableModel
 
     path = None if campaign == "shipped" else Path(campaign)
     est, rep = train_from_campaign(
@@ -260,7 +260,9 @@ def evaluate_cmd(
     import numpy as np
 
     from ..io.hashing import file_sha256
-    from ..surrogate import evaluate_model, load_model, model_scope, read_dataset
+    from ..learn.datasets import read_dataset
+    from ..learn.portable import load_model, model_scope
+    from ..learn.training import evaluate_model
 
     m = load_model(model)
     if by is not None:
@@ -335,7 +337,7 @@ def predict_cmd(
     level: float | None = typer.Option(None, "--level", help="interval level (default: the calibrated one)"),  # noqa: B008
 ):
     """Predict the porosity of one grain-size sample (the shipped sample-level model) or composition."""
-    from ..surrogate import load_model, load_shipped_model
+    from ..learn.portable import load_model, load_shipped_model
 
     m = load_model(model) if model is not None else load_shipped_model()
     if m.kind == "sample":
@@ -360,7 +362,7 @@ def _predict_sample(m, model, sample, percentiles, layout, friction, protocol, f
     ``--percentiles``, with its interval and its training-domain test."""
     import warnings
 
-    from ..surrogate import model_scope
+    from ..learn.portable import model_scope
     from ..workflows.sample_porosity import parse_percentiles, surrogate_rows
 
     wrong = [o for o, v in (("--fractions", fractions), ("--location", location)) if v is not None]
@@ -414,7 +416,7 @@ def _predict_plane(m, fractions, location, level):
     """``predict`` with a per-plane model: one composition in the model's classes (+ location)."""
     import warnings
 
-    from ..surrogate import default_location, model_scope
+    from ..learn.portable import default_location, model_scope
     from ..workflows.sample_porosity import _model_class_edges
 
     edges = _model_class_edges(m, required=False)  # None: the file records no classes (labels by name)

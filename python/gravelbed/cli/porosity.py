@@ -180,7 +180,7 @@ def _model_setting(mod) -> str | None:
     if mod is None:
         return None
     if mod == "shipped":
-        from ..surrogate import shipped_model_path
+        from ..learn.portable import shipped_model_path
 
         return f"{shipped_model_path()} (shipped)"
     return str(mod)

@@ -4,7 +4,7 @@ into the input files of the river models.
 A layered bed is top layer first; per layer a name, a thickness and the mass fractions of the same grain
 classes (:func:`read_layers` reads it from a file, :func:`layered_bed` from values). Its porosity per layer
 (:func:`layer_porosity`) comes from a porosity method: by default ``surrogate``, the shipped sample-level
-surrogate of :mod:`gravelbed.surrogate`, fed each layer's grain size distribution; or an empirical
+surrogate of :mod:`gravelbed.learn.portable`, fed each layer's grain size distribution; or an empirical
 predictor or packing model of :mod:`gravelbed.predictors` (:data:`PREDICTOR_METHODS`), or a surrogate
 model file of either kind.
 
@@ -324,7 +324,8 @@ PREDICTOR_METHODS["cpm"] = (
 )
 
 
-#: the ``porosity_from`` name of the shipped sample-level surrogate (gravelbed.surrogate.load_shipped_model)
+#: the ``porosity_from`` name of the shipped sample-level surrogate
+#: (gravelbed.learn.portable.load_shipped_model)
 SURROGATE_METHOD = "surrogate"
 #: the default porosity method of ``gravelbed model-input``: the shipped surrogate, as ``gravelbed porosity``
 #: and ``predict`` use by default
@@ -354,7 +355,7 @@ def _sample_model_porosity(
     """Porosity per layer by a sample-level model: each layer's grain size distribution → its scale-free
     descriptors (+ friction, protocol), the interval at the model's level and the training-domain test
     (gravelbed.porosity.surrogate_rows, the rows ``gravelbed porosity`` writes)."""
-    from ..surrogate import check_factors
+    from ..learn.inputs import check_factors
     from ..workflows.sample_porosity import surrogate_rows
 
     fr, pr = check_factors(friction, protocol)
@@ -410,8 +411,11 @@ def layer_porosity(
         res = [fun(lay.sample) for lay in bed.layers]
         flags = tuple("" if ok else "outside the predictor's validity range" for _, ok in res)
         return LayerPorosity(tuple(n for n, _ in res), label, f"gravelbed.predictors, {inputs}", flags)
+    # The "gravelbed.surrogate.load_model(...)" texts below are written into the files as the method's
+    # provenance: they keep the old module name (a deprecated alias of gravelbed.learn.portable) so that
+    # the files stay byte-identical (tests/test_model_inputs.py goldens).
     if method == SURROGATE_METHOD:
-        from ..surrogate import load_shipped_model, shipped_model_path
+        from ..learn.portable import load_shipped_model, shipped_model_path
 
         if location is not None:
             raise ValueError(
@@ -430,7 +434,7 @@ def layer_porosity(
         )
     if not p.is_file():
         raise ValueError(f"porosity_from = {method!r}: no such model file")
-    from ..surrogate import load_model
+    from ..learn.portable import load_model
 
     model = load_model(p)
     if model.kind == "sample":
@@ -454,7 +458,7 @@ def layer_porosity(
         row = dict(zip(fr_names, lay.sample.class_fractions(inner).tolist(), strict=True))
         if "location" in model.features:
             if location is None:  # the same default as gravelbed porosity, predict and the Fortran/C export
-                from ..surrogate import default_location
+                from ..learn.portable import default_location
 
                 location = default_location(model)
             row["location"] = float(location)

@@ -26,15 +26,10 @@ import numpy as np
 
 from .. import predictors as P
 from ..metrics import scores
-from ..surrogate import (
-    PAPER_CLASS_EDGES_MM,
-    OutOfTrainingRangeWarning,
-    PorosityFNN,
-    dataset_features,
-    load_model,
-    read_dataset,
-    split_indices,
-)
+from .datasets import dataset_features, read_dataset
+from .estimator import PorosityFNN
+from .model_selection import split_indices
+from .portable import PAPER_CLASS_EDGES_MM, OutOfTrainingRangeWarning, load_model
 
 __all__ = [
     "N0_FIT_BOUNDS",

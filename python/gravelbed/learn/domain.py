@@ -58,13 +58,13 @@ def _rust_domain_index():
 
 
 def _use_rust(evaluator: str | None) -> bool:
-    """Whether ``evaluator`` (None: ``gravelbed.surrogate.DEFAULT_EVALUATOR``; "auto", "rust" or "numpy",
-    as for the network) picks the Rust search; "rust" without the extension is a RuntimeError."""
-    from gravelbed import surrogate
+    """Whether ``evaluator`` (None: ``gravelbed.learn.evaluator.DEFAULT_EVALUATOR``; "auto", "rust" or
+    "numpy", as for the network) picks the Rust search; "rust" without the extension is a RuntimeError."""
+    from .evaluator import DEFAULT_EVALUATOR, EVALUATORS  # read at call time (tests switch the default)
 
-    name = surrogate.DEFAULT_EVALUATOR if evaluator is None else evaluator
-    if name not in surrogate.EVALUATORS:
-        raise ValueError(f"evaluator must be one of {surrogate.EVALUATORS}, got {name!r}")
+    name = DEFAULT_EVALUATOR if evaluator is None else evaluator
+    if name not in EVALUATORS:
+        raise ValueError(f"evaluator must be one of {EVALUATORS}, got {name!r}")
     if name == "numpy":
         return False
     if _rust_domain_index() is None:
@@ -122,7 +122,7 @@ class ApplicabilityDomain:
         """Per row of raw inputs M (n, p): ``in_range``, ``distance`` (to the nearest training row,
         standardised), ``inside`` (both tests pass) and ``widen`` (≥ 1, the interval factor).
 
-        ``evaluator`` ("auto", "rust", "numpy"; None: ``gravelbed.surrogate.DEFAULT_EVALUATOR``) picks
+        ``evaluator`` ("auto", "rust", "numpy"; None: ``gravelbed.learn.evaluator.DEFAULT_EVALUATOR``) picks
         the Rust search (exact, pruned; ``threads`` workers, None = all cores, the same bits for any
         count) or the numpy reference (brute force); they agree to ~1e-15 (tested)."""
         M = np.asarray(M, dtype=np.float64)

@@ -331,6 +331,7 @@ class PorosityFNN:
                 "layers": [len(feats), int(self.hidden), 1],
                 "hidden_activation": "logistic",
                 "output_activation": "identity",
+                # the old path of learn.evaluator.mlp_forward: written into model files, kept byte-identical
                 "evaluator": "see gravelbed.surrogate.mlp_forward",
             },
             "scaler": {"mean": self.scaler_.mean_.tolist(), "scale": self.scaler_.scale_.tolist()},

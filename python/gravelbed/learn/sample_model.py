@@ -8,7 +8,7 @@ porosity of the packing. Replicate seeds of one GSD share a *group*; every split
 
 * **Members**: K one-hidden-layer logistic networks (scikit-learn ``MLPRegressor``, L-BFGS, L2 penalty
   ``alpha``, standardised inputs and target), differing by seed. The paper's network is ``hidden = 8``;
-  a wider one is ``hidden = 32``. Both fit the portable model file of :mod:`gravelbed.surrogate`
+  a wider one is ``hidden = 32``. Both fit the portable model file of :mod:`gravelbed.learn.portable`
   (``format: gravelbed-fnn``), so the numpy/Rust evaluator and the Fortran/C export read them unchanged.
 * **Interval**: the ensemble is refitted on each of ``cv`` grouped folds and predicts the held-out GSDs;
   with σ(x) the member spread and τ = 0.1 × the out-of-fold RMSE, the half-width is q·(σ + τ), q the
@@ -17,7 +17,7 @@ porosity of the packing. Replicate seeds of one GSD share a *group*; every split
   (:mod:`gravelbed.learn.skill`).
 * **Domain**: :class:`gravelbed.learn.domain.ApplicabilityDomain` fitted on the training rows.
 
-scikit-learn is imported by fitting only; prediction is :class:`gravelbed.surrogate.PortableModel`.
+scikit-learn is imported by fitting only; prediction is :class:`gravelbed.learn.portable.PortableModel`.
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ class SamplePorosityRegressor:
         return _Fitted(np.array(W1), np.array(b1), np.array(W2), np.array(b2), seeds, its)
 
     def _forward(self, fit: _Fitted, X: np.ndarray, x_mean, x_scale, y_mean, y_scale) -> np.ndarray:
-        from ..surrogate import mlp_forward
+        from .evaluator import mlp_forward
 
         return mlp_forward(X, x_mean, x_scale, fit.W1, fit.b1, fit.W2, fit.b2, y_mean, y_scale)
 
@@ -216,7 +216,7 @@ class SamplePorosityRegressor:
         self, card: dict[str, Any] | None = None, metrics: dict[str, Any] | None = None
     ) -> dict[str, Any]:
         """The portable model document (``gravelbed-fnn`` format, sample-level inputs, domain, card)."""
-        from ..surrogate import FORMAT, FORMAT_VERSION, HELD_OUT_GSDS, _gravelbed_version
+        from .portable import FORMAT, FORMAT_VERSION, HELD_OUT_GSDS, _gravelbed_version
 
         f = self.fitted_
         feats = self.features

@@ -109,7 +109,7 @@ def cross_validated(
     and their indices ``rows``."""
     import warnings
 
-    from ..surrogate import PortableModel
+    from .portable import PortableModel
 
     feats = SamplePorosityRegressor(**params).features
     X = data.X(feats)

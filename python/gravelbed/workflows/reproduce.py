@@ -475,13 +475,16 @@ def _datasets_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
 
 
 def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
-    from .. import sections, surrogate
+    from .. import sections
+    from ..learn.datasets import dataset_features, read_dataset
+    from ..learn.portable import OutOfTrainingRangeWarning
+    from ..learn.training import train_dataset
 
     outputs = ["model.json", "report.json", "predictions.parquet"]
 
     def run(folder: Path) -> dict[str, Any]:
         pipe.log(f"  training {st.n_ensemble} FNN(s) on Dataset-{n}")
-        est, rep = surrogate.train_dataset(
+        est, rep = train_dataset(
             dataset,
             hidden=st.hidden,
             n_ensemble=st.n_ensemble,
@@ -492,10 +495,10 @@ def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) ->
         )
         est.save(folder / "model.json")
         atomic_write_text(folder / "report.json", json.dumps(rep, indent=1, default=str) + "\n")
-        df, meta = surrogate.read_dataset(dataset)
-        features, _ = surrogate.dataset_features(df, meta)
+        df, meta = read_dataset(dataset)
+        features, _ = dataset_features(df, meta)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", surrogate.OutOfTrainingRangeWarning)
+            warnings.simplefilter("ignore", OutOfTrainingRangeWarning)
             d = est.portable().predict_details(df[features])
         pred = pd.DataFrame(
             {

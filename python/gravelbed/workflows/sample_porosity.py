@@ -297,7 +297,7 @@ def _model_class_edges(model, required: bool = True) -> list[float] | None:
     Anything else is a :class:`gravelbed.surrogate.ModelFileError` naming the file and the field, since the
     fractions would be fed to the wrong classes. ``required=False`` returns None for a file that records
     no classes at all (its inputs are then labelled by name only), but still refuses a contradiction."""
-    from ..surrogate import PAPER_CLASS_EDGES_MM, ModelFileError
+    from ..learn.portable import PAPER_CLASS_EDGES_MM, ModelFileError
 
     class_edges = {1: list(PAPER_CLASS_EDGES_MM), 2: [2.0]}  # the classifications' edges (mm)
     src = getattr(model, "source", "model")
@@ -343,7 +343,7 @@ def _model_class_edges(model, required: bool = True) -> list[float] | None:
 def default_location(model) -> float:
     """The default plane location (m) of a model that takes one: :func:`gravelbed.surrogate.default_location`
     (the middle of its training range), the one default of every command, the Python API and the export."""
-    from ..surrogate import default_location as _default
+    from ..learn.portable import default_location as _default
 
     return _default(model)
 
@@ -370,7 +370,7 @@ def _surrogate(model, samples, location, level, model_name: str) -> list[dict[st
     """Rows of a per-plane model: the sample's fractions in the model's classes (+ location), flags for
     every input outside the training range (``training``), clipping, implausible values and, unless the
     model was scored on held-out packings, ``in-packing``."""
-    from ..surrogate import IN_PACKING, model_scope
+    from ..learn.portable import IN_PACKING, model_scope
 
     scope = model_scope(model)
     X = surrogate_inputs(model, samples, location)
@@ -433,7 +433,7 @@ def _sample_surrogate(model, samples, friction, protocol, level, model_name: str
     the model's level (or ``level``), and the applicability-domain test: ``domain`` inside | outside and
     ``domain_distance``; outside, the flag ``domain`` names the inputs outside the training range and the
     distance against the threshold, and says by how much the interval was widened."""
-    from ..surrogate import check_factors, sample_model_inputs
+    from ..learn.inputs import check_factors, sample_model_inputs
 
     fr, pr = check_factors(friction, protocol)
     X = sample_model_inputs(model, samples, fr, pr)
@@ -526,7 +526,7 @@ def resolve_model(model) -> tuple[Any, str]:
     """(the loaded model or None, its label in the results) for a ``model`` argument: :data:`SHIPPED`
     (the shipped sample-level model), None (no surrogate), a path to a model JSON or a loaded
     :class:`gravelbed.surrogate.PortableModel`."""
-    from ..surrogate import load_model, load_shipped_model
+    from ..learn.portable import load_model, load_shipped_model
 
     if model is None:
         return None, ""
@@ -614,7 +614,7 @@ def sample_results(
             "them out, or drop --no-model"
         )
     if friction is not None or protocol is not None:
-        from ..surrogate import check_factors
+        from ..learn.inputs import check_factors
 
         check_factors(friction, protocol)  # a bad value is refused before any model is read
     sur: list[list[dict[str, Any]]] = [[] for _ in samples]

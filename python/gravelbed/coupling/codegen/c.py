@@ -4,7 +4,7 @@ the API of :mod:`.c_sample`."""
 
 from __future__ import annotations
 
-from ...surrogate import _PORE_EPS
+from ...learn.portable import _PORE_EPS
 from .c_sample import sample_c_sources
 from .emit import _c, _c_array, c_header, c_source_head, tie_pair
 from .spec import (

@@ -8,7 +8,7 @@ from pathlib import Path
 from ...grains.descriptors import PSI_EDGES
 from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
-from ...surrogate import _PORE_EPS, PortableModel
+from ...learn.portable import _PORE_EPS, PortableModel
 from .emit import _c, _c_array, c_header, c_source_head, tie_pair
 from .spec import (
     _NEG_TOL,

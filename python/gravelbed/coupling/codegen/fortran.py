@@ -2,13 +2,13 @@
 
 ``gravelbed export --format fortran MODEL.json -o gravelbed_porosity.f90`` (or ``--format c`` for
 ``gravelbed_porosity.h`` + ``.c``) writes a module that reproduces :meth:`PortableModel.predict
-<gravelbed.surrogate.PortableModel.predict>` — input standardisation, the ensemble mean, the physical
+<gravelbed.learn.portable.PortableModel.predict>` — input standardisation, the ensemble mean, the physical
 guard — and, when the model carries one, the calibrated interval half-width of
-:meth:`PortableModel.predict_details <gravelbed.surrogate.PortableModel.predict_details>`, so that a
+:meth:`PortableModel.predict_details <gravelbed.learn.portable.PortableModel.predict_details>`, so that a
 morphodynamic model can call the surrogate from its porosity hook (Delft3D ``getporosity``, SCHISM
 ``sed_comp_poro_noncoh``, CROCO/MUSTANG ``MUSTANGV2_comp_poro_mixsed``; see docs/coupling.md).
 
-The weights are the folded network of :func:`gravelbed.surrogate.fold_network` (y = tanh(x·A + c)·B + d,
+The weights are the folded network of :func:`gravelbed.learn.evaluator.fold_network` (y = tanh(x·A + c)·B + d,
 the form ``PortableModel`` evaluates), printed with 17 significant digits, which round-trips every IEEE
 double exactly, so the generated code and Python differ by summation order and ``tanh`` rounding only.
 
@@ -20,7 +20,7 @@ entries of the Fortran module):
   ``mfrac`` holds the model's class fractions in its ``fraction_features`` order (listed, with the
   class edges, in the generated file's header). ``location`` (m) exists only when the model takes the
   paper's plane location; when omitted it is ``GRAVELBED_DEFAULT_LOCATION``:
-  :func:`gravelbed.surrogate.default_location` (the middle of the training range, the default of every
+  :func:`gravelbed.learn.portable.default_location` (the middle of the training range, the default of every
   command) unless ``export --default-location`` set another value inside it.
 * ``ierr = gravelbed_porosity_c(nfrac, mfrac, &poros)`` (C / ``bind(c)``), ``gravelbed_porosity_at_c``
   with the location, and ``gravelbed_porosity_interval[_at]_c`` with the half-width.
@@ -38,7 +38,7 @@ dispatch to it on the model's ``kind``.
 
 from __future__ import annotations
 
-from ...surrogate import _PORE_EPS
+from ...learn.portable import _PORE_EPS
 from .emit import FORTRAN_MODULE_END, _f, _f_array, fortran_module_head, fortran_nan_return
 from .fortran_sample import sample_fortran_source
 from .spec import ERROR_CODES, NEGATIVE_TOLERANCE, _sample, export_spec, header_comment

@@ -7,7 +7,7 @@ generated module takes the sediment classes of the host model as they are — ``
 :class:`gravelbed.grainsize.GrainSizeSample` does for ``GrainSizeSample.from_class_fractions(edges,
 fractions)`` (percentiles log-linear between class edges, ``np.interp`` of the % finer curve in log D for
 the fraction finer than a size and the ½-φ class fractions), then evaluates the ensemble and the
-applicability domain as :meth:`PortableModel.predict_details <gravelbed.surrogate.PortableModel.
+applicability domain as :meth:`PortableModel.predict_details <gravelbed.learn.portable.PortableModel.
 predict_details>` does: the interval half-width q·(σ + τ) is widened by max(1, distance / threshold), the
 distance being the standardised Euclidean distance to the nearest training point.
 
@@ -43,7 +43,7 @@ from pathlib import Path
 from ...grains.descriptors import PSI_EDGES
 from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
-from ...surrogate import _PORE_EPS, PortableModel
+from ...learn.portable import _PORE_EPS, PortableModel
 from .emit import FORTRAN_MODULE_END, _f, _f_array, fortran_module_head, fortran_nan_return
 from .spec import (
     _NEG_TOL,

@@ -15,13 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ... import surrogate as _surrogate  # default_location: looked up at call time, its one home
 from ...grains.descriptors import PSI_EDGES
 from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...io.hashing import file_sha256
+from ...learn import portable  # default_location: looked up at call time, its one home
+from ...learn.evaluator import fold_network
 from ...learn.features import DEFAULT_FRICTION, FACTORS, FEATURE_SETS, PSI_FRACTION_FEATURES
+from ...learn.portable import IN_PACKING, PortableModel, load_model, model_scope
 from ...learn.schema import IDENTIFIER
-from ...surrogate import IN_PACKING, PortableModel, fold_network, load_model, model_scope
 
 __all__ = [
     "NEGATIVE_TOLERANCE",
@@ -99,7 +100,7 @@ class ExportSpec:
     sum_tol: float
     interval: tuple[float, float, float] | None  # (level, multiplier q, tau)
     provenance: list[str]
-    scope: str = IN_PACKING  # what the interval was measured on (gravelbed.surrogate.model_scope)
+    scope: str = IN_PACKING  # what the interval was measured on (gravelbed.learn.portable.model_scope)
 
     @property
     def n_members(self) -> int:
@@ -133,7 +134,7 @@ def export_spec(
     default_location: float | None = None,
 ) -> ExportSpec:
     """The numbers a generated module holds. ``default_location`` (m) is the location used when the caller
-    passes none (default: :func:`gravelbed.surrogate.default_location`, the middle of the training range,
+    passes none (default: :func:`gravelbed.learn.portable.default_location`, the middle of the training range,
     i.e. the interior of the training packings)."""
     src_path = None
     if not isinstance(model, PortableModel):
@@ -164,8 +165,8 @@ def export_spec(
             raise ValueError("default_location: this model takes no location input; leave it out")
     else:
         lmin, lmax = float(model.train_min[loc_pos]), float(model.train_max[loc_pos])
-        if default_location is None:  # the one default of every command (gravelbed.surrogate)
-            default_location = _surrogate.default_location(model)
+        if default_location is None:  # the one default of every command (learn.portable)
+            default_location = portable.default_location(model)
         elif not (math.isfinite(default_location) and lo[loc_pos] <= default_location <= hi[loc_pos]):
             raise ValueError(
                 f"default_location: {default_location!r} m is outside the model's training range of the "
