@@ -36,17 +36,10 @@ def split_indices(df, split: str = "paper", seed: int = 0, test_fraction: float 
                 f"run_id: a split by packing needs ≥ 2 packings, the dataset has {uniq.size} "
                 "(build it from several: gravelbed dataset --bridging A --bridging B ...)"
             )
-        try:  # the same by-packing split as gravelbed.datasets.combine
-            from .datasets import split_by_run
-        except ImportError:
-            split_by_run = None
-        if split_by_run is not None:
-            s = split_by_run(df, test_fraction, seed).astype(str).to_numpy()
-            return np.flatnonzero(s == "train"), np.flatnonzero(s == "test")
-        k = max(1, int(round(test_fraction * uniq.size)))
-        test_runs = rs.choice(uniq, size=k, replace=False)
-        test = np.isin(runs, test_runs)
-        return np.flatnonzero(~test), np.flatnonzero(test)
+        from .datasets import split_by_run  # the same by-packing split as learn.datasets.combine
+
+        s = split_by_run(df, test_fraction, seed).astype(str).to_numpy()
+        return np.flatnonzero(s == "train"), np.flatnonzero(s == "test")
     if split == "random":
         perm = rs.permutation(n)
         k = int(round(test_fraction * n))
