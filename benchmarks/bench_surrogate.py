@@ -38,7 +38,10 @@ import warnings
 
 import numpy as np
 
-from gravelbed import surrogate as S
+from gravelbed.learn.estimator import PorosityFNN
+from gravelbed.learn.portable import OutOfTrainingRangeWarning, load_shipped_model
+from gravelbed.learn.toy import toy_dataset, toy_porosity, write_toy_dataset
+from gravelbed.learn.training import train_dataset
 
 
 def _both(fn, repeat: int) -> tuple[float, float]:
@@ -67,7 +70,7 @@ def _v2_like_table(n: int = 600, seed: int = 5):
     rs = np.random.RandomState(seed)
     F = rs.dirichlet(np.ones(11), n)
     loc = rs.uniform(0.0, 0.05, n)
-    por = S.toy_porosity(F[:, :5].sum(axis=1), loc) + 0.002 * rs.randn(n)
+    por = toy_porosity(F[:, :5].sum(axis=1), loc) + 0.002 * rs.randn(n)
     feats = ["location"] + [f"f{i}" for i in range(1, 12)]
     df = pd.DataFrame(np.column_stack([loc, F]), columns=feats)
     df["porosity"] = por
@@ -78,7 +81,7 @@ def _networks():
     """(name, training table, features, hidden, K) of the benchmarked networks."""
     out = []
     for classification in (2, 1):
-        df, _ = S.toy_dataset(classification, n_runs=8, planes=60, seed=1)
+        df, _ = toy_dataset(classification, n_runs=8, planes=60, seed=1)
         feats = (
             ["location", "fine", "coarse"]
             if classification == 2
@@ -96,12 +99,12 @@ def bench_throughput(rows: int, repeat: int) -> list[dict]:
     for name, df, feats, hidden, K in _networks():
         X = _rows_like(df[feats].to_numpy(), rows)
         # no calibration hold-out: every resampled row then lies inside the training range
-        est = S.PorosityFNN(hidden=hidden, n_ensemble=K, max_iter=200, calibration_fraction=0.0).fit(
+        est = PorosityFNN(hidden=hidden, n_ensemble=K, max_iter=200, calibration_fraction=0.0).fit(
             df[feats], df["porosity"]
         )
         m = est.portable()
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", S.OutOfTrainingRangeWarning)
+            warnings.simplefilter("ignore", OutOfTrainingRangeWarning)
 
             def run(evaluator, threads, validate, m=m, X=X):
                 def call():
@@ -149,7 +152,7 @@ def _mixtures(X: np.ndarray, n: int, seed: int = 1) -> np.ndarray:
 
 def bench_shipped(rows: int, repeat: int) -> list[dict]:
     """End-to-end prediction of the shipped model (see the module documentation, 2.)."""
-    m = S.load_shipped_model()
+    m = load_shipped_model()
     D = m.domain
     X = D.points * D.scale + D.mean
     out = []
@@ -193,7 +196,7 @@ def bench_training(paths: list[str] | None, ensembles=(1, 5)) -> list[dict]:
             classification = 1 if n % 2 else 2
             planes = 500 if n <= 4 else 800
             p = os.path.join(tmp, f"toy-dataset-{n}.parquet")
-            S.write_toy_dataset(p, classification=classification, n_runs=1, planes=planes, seed=n, depth=0.15)
+            write_toy_dataset(p, classification=classification, n_runs=1, planes=planes, seed=n, depth=0.15)
             paths.append(p)
     out = []
     for K in ensembles:
@@ -201,7 +204,7 @@ def bench_training(paths: list[str] | None, ensembles=(1, 5)) -> list[dict]:
         per = []
         for p in paths:
             t0, c0 = time.perf_counter(), time.process_time()
-            est, rep = S.train_dataset(p, n_ensemble=K, honest=False)
+            est, rep = train_dataset(p, n_ensemble=K, honest=False)
             dt, dc = time.perf_counter() - t0, time.process_time() - c0
             total += dt
             cpu += dc

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from gravelbed.learn.domain import ApplicabilityDomain
+from gravelbed.learn.portable import OutsideDomainWarning, PortableModel, load_model
 from gravelbed.learn.sample_model import SamplePorosityRegressor
 from gravelbed.learn.schema import ModelFileError
-from gravelbed.surrogate import OutsideDomainWarning, PortableModel, load_model
 
 
 @functools.cache

@@ -4,19 +4,21 @@ import numpy as np
 import pytest
 
 from gravelbed import predictors as P
-from gravelbed import surrogate as S
 from gravelbed.learn import baselines as B
+from gravelbed.learn.portable import PAPER_CLASS_EDGES_MM
+from gravelbed.learn.toy import write_toy_dataset
+from gravelbed.learn.training import train_dataset
 from gravelbed.workflows.baselines import run_baselines
 
-pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.surrogate.OutOfTrainingRangeWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.learn.portable.OutOfTrainingRangeWarning")
 
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("bl")
     p2, p1 = d / "toy2.parquet", d / "toy1.parquet"
-    S.write_toy_dataset(p2, classification=2, n_runs=5, planes=30, seed=1)
-    S.write_toy_dataset(p1, classification=1, n_runs=5, planes=30, seed=2)
+    write_toy_dataset(p2, classification=2, n_runs=5, planes=30, seed=1)
+    write_toy_dataset(p1, classification=1, n_runs=5, planes=30, seed=2)
     return p2, p1
 
 
@@ -38,7 +40,7 @@ def test_run_baselines_writes_table_and_plots(files, tmp_path):
 
 
 def test_with_saved_model(files, tmp_path):
-    est, _ = S.train_dataset(files[0], n_ensemble=1, max_iter=50, honest=False)
+    est, _ = train_dataset(files[0], n_ensemble=1, max_iter=50, honest=False)
     est.save(tmp_path / "m.json")
     rows, preds, y = B.compare(files[0], tmp_path / "m.json")
     assert rows[0]["method"] == "FNN (saved model)" and rows[0]["trained_on_this_dataset"]
@@ -47,7 +49,7 @@ def test_with_saved_model(files, tmp_path):
 
 def test_class_edges():
     assert B.class_edges({}, ["fine", "coarse"]) == [2.0]
-    assert B.class_edges({}, [f"f{i}" for i in range(1, 10)]) == list(S.PAPER_CLASS_EDGES_MM)
+    assert B.class_edges({}, [f"f{i}" for i in range(1, 10)]) == list(PAPER_CLASS_EDGES_MM)
     with pytest.raises(ValueError):
         B.class_edges({}, ["a", "b", "c"])
 

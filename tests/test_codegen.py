@@ -18,9 +18,21 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import surrogate as S
 from gravelbed.cli import app
 from gravelbed.coupling import codegen
+from gravelbed.learn.estimator import PorosityFNN
+from gravelbed.learn.evaluator import folded_forward
+from gravelbed.learn.portable import (
+    _PORE_EPS,
+    FORMAT,
+    FORMAT_VERSION,
+    IN_PACKING,
+    PAPER_CLASS_EDGES_MM,
+    PortableModel,
+    load_model,
+    model_scope,
+)
+from gravelbed.learn.toy import toy_dataset
 
 GFORTRAN = shutil.which("gfortran")
 GCC = shutil.which("gcc")
@@ -41,9 +53,9 @@ E_NFRAC, E_NONFINITE, E_NEGATIVE, E_SUM = -1, -2, -3, -4
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A tiny trained model: location + fine/coarse, 3 members (interval), class edge 2 mm."""
-    df, _ = S.toy_dataset(2, n_runs=4, planes=40, seed=3)
+    df, _ = toy_dataset(2, n_runs=4, planes=40, seed=3)
     feats = ["location", "fine", "coarse"]
-    est = S.PorosityFNN(n_ensemble=3, hidden=6, max_iter=150, n_iter_no_change=10).fit(
+    est = PorosityFNN(n_ensemble=3, hidden=6, max_iter=150, n_iter_no_change=10).fit(
         df[feats], df["porosity"], groups=df["run_id"]
     )
     est.metadata_ = {"classification": 2, "class_edges_mm": [2.0]}
@@ -61,13 +73,13 @@ def _random_model(seed: int = 5, location: bool = False, K: int = 2, h: int = 5,
     feats = (["location"] if location else []) + fracs
     p = len(feats)
     doc = {
-        "format": S.FORMAT,
-        "format_version": S.FORMAT_VERSION,
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
         "input_schema": {
             "features": feats,
             "fraction_features": fracs,
             "fraction_sum_tolerance": 1e-3,
-            "class_edges_mm": list(S.PAPER_CLASS_EDGES_MM),
+            "class_edges_mm": list(PAPER_CLASS_EDGES_MM),
             "classification": 1,
         },
         "scaler": {"mean": rs.uniform(0.05, 0.2, p).tolist(), "scale": rs.uniform(0.05, 0.15, p).tolist()},
@@ -85,7 +97,7 @@ def _random_model(seed: int = 5, location: bool = False, K: int = 2, h: int = 5,
     }
     if interval:
         doc["interval"] = {"level": 0.9, "multiplier": 1.7, "tau": 0.004}
-    return S.PortableModel(doc)
+    return PortableModel(doc)
 
 
 # ------------------------------------------------------------------------------------------ drivers
@@ -193,7 +205,7 @@ def _compile_c(model, workdir, has_loc, has_int) -> str:
 # ------------------------------------------------------------------------------------------ inputs
 
 
-def _inputs(model: S.PortableModel, n: int, seed: int = 0):
+def _inputs(model: PortableModel, n: int, seed: int = 0):
     """Random good rows (some outside the training range), then crafted bad rows with their codes."""
     rs = np.random.RandomState(seed)
     nf = len(model.fraction_features)
@@ -241,7 +253,7 @@ def _parse(out: str):
     return head, rows
 
 
-def _expected(model: S.PortableModel, good: np.ndarray):
+def _expected(model: PortableModel, good: np.ndarray):
     """Python's porosity, interval half-width and warning code for rows (loc, fractions...)."""
     feats = model.features
     X = np.empty((len(good), len(feats)))
@@ -253,8 +265,8 @@ def _expected(model: S.PortableModel, good: np.ndarray):
         warnings.simplefilter("ignore")
         p = model.predict(X)
         d = model.predict_details(X) if model.interval else None
-    raw = S.folded_forward(X, model._A, model._c, model._Bmean, model._dmean)[:, 0]  # before the guard
-    clipped = (raw < S._PORE_EPS) | (raw > 1 - S._PORE_EPS)
+    raw = folded_forward(X, model._A, model._c, model._Bmean, model._dmean)[:, 0]  # before the guard
+    clipped = (raw < _PORE_EPS) | (raw > 1 - _PORE_EPS)
     code = model.out_of_range(X).astype(int) * OOR + clipped.astype(int) * CLIPPED
     hw = model.interval_halfwidth(d["std"]) if d is not None else None
     default = None
@@ -282,7 +294,7 @@ def _check(model, run, has_loc: bool, has_int: bool):
     assert np.array_equal(out[:n_ok, 1].astype(int), code)
     if has_loc:  # default location (middle of the training range)
         pd_, oor_d = default
-        clip_d = ((pd_ <= S._PORE_EPS) | (pd_ >= 1 - S._PORE_EPS)).astype(int) * CLIPPED
+        clip_d = ((pd_ <= _PORE_EPS) | (pd_ >= 1 - _PORE_EPS)).astype(int) * CLIPPED
         assert np.max(np.abs(out[:n_ok, 2] - pd_)) < TOL
         assert np.array_equal(out[:n_ok, 3].astype(int), oor_d * OOR + clip_d)
     if has_int:
@@ -318,14 +330,14 @@ def test_literals_round_trip_exactly(trained):
 
 @need_gfortran
 def test_fortran_matches_python_trained_model(trained, tmp_path):
-    m = S.load_model(trained)
+    m = load_model(trained)
     exe = _compile_fortran(trained, tmp_path, has_loc=True, has_int=True)
     _check(m, lambda text: _run([exe], tmp_path, text).stdout, has_loc=True, has_int=True)
 
 
 @need_gcc
 def test_c_matches_python_trained_model(trained, tmp_path):
-    m = S.load_model(trained)
+    m = load_model(trained)
     exe = _compile_c(trained, tmp_path, has_loc=True, has_int=True)
     _check(m, lambda text: _run([exe], tmp_path, text).stdout, has_loc=True, has_int=True)
 
@@ -334,7 +346,7 @@ def test_c_matches_python_trained_model(trained, tmp_path):
 @need_gcc
 def test_c_driver_calls_fortran_bind_c_entries(trained, tmp_path):
     """The one header serves both: a C program linked against the Fortran module's bind(c) entries."""
-    m = S.load_model(trained)
+    m = load_model(trained)
     codegen.write_c(trained, tmp_path / "gravelbed_porosity.c")  # for the header only
     codegen.write_fortran(trained, tmp_path / "gravelbed_porosity.f90")
     (tmp_path / "driver.c").write_text(_c_driver(True, True))
@@ -428,7 +440,7 @@ def test_cli_export_fortran_and_c(trained, tmp_path):
 
 
 def test_header_says_the_interval_is_in_packing(trained):
-    assert S.model_scope(S.load_model(trained)) == S.IN_PACKING  # trained without a split by packing
+    assert model_scope(load_model(trained)) == IN_PACKING  # trained without a split by packing
     assert "calibrated to the 0.9 level (in-packing)" in codegen.fortran_source(trained)
     header, _ = codegen.c_sources(trained)
     assert "In-packing: the interval and the model's scores were measured on planes" in header

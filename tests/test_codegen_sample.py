@@ -24,7 +24,6 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import surrogate as S
 from gravelbed.cli import app
 from gravelbed.coupling import codegen
 from gravelbed.coupling.codegen import SAMPLE_CODES, SAMPLE_DESCRIPTORS
@@ -33,6 +32,8 @@ from gravelbed.grainsize import GrainSizeSample
 from gravelbed.learn.campaign_training import shipped_model_path
 from gravelbed.learn.domain import ApplicabilityDomain
 from gravelbed.learn.features import FEATURE_SETS, PROTOCOLS, feature_row, features_from_sample
+from gravelbed.learn.inputs import InputError
+from gravelbed.learn.portable import FORMAT, FORMAT_VERSION, PortableModel, load_model
 
 GFORTRAN = shutil.which("gfortran")
 GCC = shutil.which("gcc")
@@ -90,7 +91,7 @@ def _gsds(n: int, seed: int = 0):
     return out
 
 
-def _features(model: S.PortableModel, gsds) -> np.ndarray:
+def _features(model: PortableModel, gsds) -> np.ndarray:
     """Python's model inputs of every GSD (negative round-off taken as 0, as the generated code does)."""
     rows = []
     for e, f, fr, vb in gsds:
@@ -100,7 +101,7 @@ def _features(model: S.PortableModel, gsds) -> np.ndarray:
     return np.array(rows)
 
 
-def _expected(model: S.PortableModel, X: np.ndarray):
+def _expected(model: PortableModel, X: np.ndarray):
     """Python's porosity, lower, upper and status code (bits: 1 range, 2 clipped, 4 far) per row."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -141,8 +142,8 @@ def _sample_model(feature_set: str, seed: int = 3, y_scale: float = 0.03, K: int
     p = len(feats)
     scale = X.std(axis=0)
     return {
-        "format": S.FORMAT,
-        "format_version": S.FORMAT_VERSION,
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
         "kind": "sample",
         "input_schema": {
             "features": feats,
@@ -294,7 +295,7 @@ def _run_driver(exe, workdir, gsds, direct=()):
     return _parse(_run([exe], workdir, _text(gsds, direct)).stdout, len(gsds), len(direct))
 
 
-def _check_agreement(model: S.PortableModel, got: np.ndarray, gsds) -> dict:
+def _check_agreement(model: PortableModel, got: np.ndarray, gsds) -> dict:
     """Every output of the GSD entry, the descriptors and the descriptor entry against Python."""
     X = _features(model, gsds)
     d, code, dom = _expected(model, X)
@@ -330,7 +331,7 @@ def test_descriptor_table_covers_every_model_input():
 def test_generated_code_matches_python_on_random_gsds(model_file, tmp_path, lang):
     """1000 random GSDs, inside and outside the domain: descriptors, porosity, interval and status code of
     the GSD entry and of the descriptor entry (fed the descriptors the code computed) equal Python's."""
-    m = S.load_model(model_file)
+    m = load_model(model_file)
     gsds = _gsds(N_RANDOM, seed=11)
     gsds.append((np.array([1.0, 2.0, 4.0]), np.array([-1e-13, 1.0 + 1e-13]), 0.35, 0))  # round-off < 0
     exe = _build(model_file, tmp_path / lang, lang)
@@ -347,7 +348,7 @@ def test_fortran_optional_factors_default_to_the_python_defaults(tmp_path):
     """Without friction and vibrated the Fortran entry uses gravelbed's defaults (0.35, poured)."""
     path = tmp_path / "m.json"
     path.write_text(json.dumps(_sample_model("percentiles")))
-    m = S.load_model(path)
+    m = load_model(path)
     d = tmp_path / "f"
     d.mkdir()
     codegen.write_fortran(path, d / "gravelbed_porosity.f90")
@@ -372,7 +373,7 @@ def test_outside_the_domain_warning_code_and_widened_interval(tmp_path):
     threshold exactly as in Python."""
     path = tmp_path / "m.json"
     path.write_text(json.dumps(_sample_model("percentiles")))
-    m = S.load_model(path)
+    m = load_model(path)
     e = 2.0 ** np.arange(-4.0, 7.01, 0.25)
     psi = np.log2(np.sqrt(e[:-1] * e[1:]))
     f = 0.7 * np.exp(-0.5 * ((psi - 4.5) / 0.3) ** 2) / np.exp(-0.5 * ((psi - 4.5) / 0.3) ** 2).sum()
@@ -439,7 +440,7 @@ def _bad_gsds():
 @need_gcc
 @pytest.mark.parametrize("lang", ["fortran", "c"])
 def test_invalid_inputs_give_their_code_and_nan(model_file, tmp_path, lang):
-    m = S.load_model(model_file)
+    m = load_model(model_file)
     cases = _bad_gsds()
     good = _features(m, [(np.array([1.0, 2.0, 4.0]), np.array([0.3, 0.7]), 0.35, 0)])[0]
     p = len(m.features)
@@ -454,7 +455,7 @@ def test_invalid_inputs_give_their_code_and_nan(model_file, tmp_path, lang):
         direct += [(p, neg), (p, np.where(is_frac, good * 1.01, good))]
         codes += [E_NEGATIVE, E_SUM]
         for row in (neg, direct[-1][1]):
-            with pytest.raises(S.InputError):
+            with pytest.raises(InputError):
                 m.predict_details(row[None, :], warn=False)
     exe = _build(model_file, tmp_path / lang, lang)
     got, got_direct, _ = _run_driver(exe, tmp_path / lang, [c[0] for c in cases], direct)
@@ -470,7 +471,7 @@ def test_clipped_porosity_sets_bit_2(tmp_path):
     """A model with a wide output scale leaves (0, 1) far from the training GSDs: clipped, bit 2 added."""
     path = tmp_path / "m.json"
     path.write_text(json.dumps(_sample_model("percentiles", seed=5, y_scale=0.6, K=2, h=8)))
-    m = S.load_model(path)
+    m = load_model(path)
     gsds = _gsds(400, seed=4)
     code = _expected(m, _features(m, gsds))[1]
     assert np.any(code & CLIPPED) and np.any(code == OK)
@@ -492,7 +493,7 @@ def test_shipped_model_exports_and_matches_python(tmp_path):
     """The shipped default model: both languages agree with Python on log-normal GSDs (inside its
     domain when narrow) and on host-model classes and mixtures."""
     path = _shipped()
-    m = S.load_model(path)
+    m = load_model(path)
     rs = np.random.default_rng(8)
     gsds = [(*_lognormal(rs, (1.1, 1.7)), float(rs.uniform(0.2, 0.6)), i % 2) for i in range(300)]
     gsds += _gsds(300, seed=9)
@@ -533,7 +534,7 @@ def test_sample_model_export_refusals(tmp_path):
         bad = copy.deepcopy(doc)
         edit(bad)
         with pytest.raises(ValueError, match=msg):
-            codegen.c_sources(S.PortableModel(bad))
+            codegen.c_sources(PortableModel(bad))
 
 
 def test_cli_export_defaults_to_the_shipped_model(tmp_path, monkeypatch):

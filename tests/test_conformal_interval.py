@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
+from gravelbed.learn.portable import PortableModel
 from gravelbed.learn.sample_model import SamplePorosityRegressor, conformal_multiplier
-from gravelbed.surrogate import PortableModel
 
 
 def test_conformal_quantile_covers_exchangeable_scores():

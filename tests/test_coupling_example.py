@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed.surrogate import load_model
+from gravelbed.learn.portable import load_model
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "coupling"
 RHO_S = 2650.0

@@ -1,6 +1,6 @@
 """The Rust applicability-domain search and input checks (``gravelbed._dem.DomainIndex``,
 ``check_inputs``; crates/surrogate) against their numpy references in :mod:`gravelbed.learn.domain` and
-:mod:`gravelbed.surrogate`, on the shipped v2 model: same distances (to ~1e-15), same verdicts, same
+:mod:`gravelbed.learn.inputs`, on the shipped v2 model: same distances (to ~1e-15), same verdicts, same
 bits for any thread count, the same error for each kind of bad input, and pruning that really prunes."""
 
 import warnings
@@ -8,8 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from gravelbed import surrogate as S
 from gravelbed.learn.domain import _rust_domain_index
+from gravelbed.learn.inputs import InputError, _check_values
+from gravelbed.learn.portable import load_shipped_model
 
 pytestmark = pytest.mark.skipif(
     _rust_domain_index() is None, reason="gravelbed._dem has no DomainIndex (extension not rebuilt)"
@@ -18,7 +19,7 @@ pytestmark = pytest.mark.skipif(
 
 @pytest.fixture(scope="module")
 def model():
-    return S.load_shipped_model()
+    return load_shipped_model()
 
 
 def _queries(model, kind: str, n: int = 4000, seed: int = 0) -> np.ndarray:
@@ -100,7 +101,7 @@ def test_non_finite_rows_and_the_pruning_ratio(model):
 def _errors(model, M, evaluator):
     model.evaluator = evaluator
     try:
-        with pytest.raises(S.InputError) as exc:
+        with pytest.raises(InputError) as exc:
             model.predict(M, warn=False)
     finally:
         model.evaluator = None
@@ -132,8 +133,8 @@ def test_rust_checks_return_the_column_range(model):
     tol = model.fraction_sum_tolerance
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r = S._check_values(M, model.features, model._fraction_idx, tol, "rust", None)
-        n = S._check_values(M, model.features, model._fraction_idx, tol, "numpy", None)
+        r = _check_values(M, model.features, model._fraction_idx, tol, "rust", None)
+        n = _check_values(M, model.features, model._fraction_idx, tol, "numpy", None)
     np.testing.assert_array_equal(r[0], n[0])
     np.testing.assert_array_equal(r[1], n[1])
 

@@ -1,5 +1,5 @@
 """The Rust evaluator of the folded surrogate (``gravelbed._dem.folded_forward``, crates/surrogate)
-against the numpy reference path of :func:`gravelbed.surrogate.folded_forward`.
+against the numpy reference path of :func:`gravelbed.learn.evaluator.folded_forward`.
 
 The activation and the evaluator are tested bit by bit in Rust (crates/surrogate/tests); here: the
 Python path uses it, agrees with numpy on real model shapes, inside and far outside the training
@@ -14,13 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gravelbed import surrogate as S
+from gravelbed.learn import evaluator
+from gravelbed.learn.evaluator import fold_network, folded_forward, rust_evaluator
+from gravelbed.learn.inputs import InputError
+from gravelbed.learn.portable import OutOfTrainingRangeWarning, PhysicalBoundsWarning, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "examples" / "coupling" / "model.json"  # a trained model: 3 inputs, 8 hidden, K = 5
 
 pytestmark = pytest.mark.skipif(
-    S.rust_evaluator() is None, reason="gravelbed._dem has no folded_forward (extension not rebuilt)"
+    rust_evaluator() is None, reason="gravelbed._dem has no folded_forward (extension not rebuilt)"
 )
 
 
@@ -33,15 +36,15 @@ def _network(p: int, h: int, K: int, seed: int):
     b1 = rs.normal(0.0, 1.0, (K, h))
     W2 = rs.normal(0.0, 1.0, (K, h))
     b2 = rs.normal(0.0, 0.3, K)
-    A, c, B, d = S.fold_network(x_mean, x_scale, W1, b1, W2, b2, 0.35, 0.05)
+    A, c, B, d = fold_network(x_mean, x_scale, W1, b1, W2, b2, 0.35, 0.05)
     X = x_mean + x_scale * rs.normal(0.0, 1.5, (5000, p))
     return X, A, c, B, d
 
 
 def _both(X, A, c, B, d):
     return (
-        S.folded_forward(X, A, c, B, d, evaluator="rust"),
-        S.folded_forward(X, A, c, B, d, evaluator="numpy"),
+        folded_forward(X, A, c, B, d, evaluator="rust"),
+        folded_forward(X, A, c, B, d, evaluator="numpy"),
     )
 
 
@@ -61,7 +64,7 @@ def test_rust_equals_numpy_on_model_shapes(p, h, K):
 
 
 def test_rust_equals_numpy_on_the_example_model():
-    rust, ref = S.load_model(MODEL), S.load_model(MODEL)
+    rust, ref = load_model(MODEL), load_model(MODEL)
     ref.evaluator = "numpy"
     rust.evaluator = "rust"
     rs = np.random.RandomState(4)
@@ -84,21 +87,21 @@ def test_rows_far_outside_the_range_saturate_alike(scale):
     rust, ref = _both(Xfar, A, c, B, d)
     assert np.all(np.isfinite(rust))
     assert np.max(np.abs(rust - ref)) <= 1e-9
-    m = S.load_model(MODEL)
+    m = load_model(MODEL)
     rows = np.array([[0.01, 0.3, 0.7]]) * scale
     members = {}
     for ev in ("rust", "numpy"):
         m.evaluator = ev
         members[ev] = m.predict_members(rows, validate=False)
-        with pytest.warns(S.OutOfTrainingRangeWarning):
+        with pytest.warns(OutOfTrainingRangeWarning):
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", S.PhysicalBoundsWarning)
+                warnings.simplefilter("ignore", PhysicalBoundsWarning)
                 m.predict(rows, validate=False)
     assert np.max(np.abs(members["rust"] - members["numpy"])) <= 1e-9
 
 
 def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
-    m = S.load_model(MODEL)
+    m = load_model(MODEL)
     f = np.linspace(0.0, 1.0, 40)
     X = np.column_stack([np.full(f.size, 0.01), f, 1.0 - f])
     X[[3, 17], [1, 0]] = np.nan
@@ -106,7 +109,7 @@ def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
     raised, raw = {}, {}
     for ev in ("rust", "numpy"):
         m.evaluator = ev
-        with pytest.raises(S.InputError) as info:  # validation first, whatever the evaluator
+        with pytest.raises(InputError) as info:  # validation first, whatever the evaluator
             m.predict(X)
         raised[ev] = str(info.value)
         with warnings.catch_warnings():
@@ -123,26 +126,26 @@ def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
 def test_thread_counts_give_identical_bits():
     X, A, c, B, d = _network(12, 16, 5, seed=2)
     X = np.tile(X, (4, 1))  # 20000 rows: several parallel chunks of 2048
-    one = S.folded_forward(X, A, c, B, d, threads=1, evaluator="rust")
+    one = folded_forward(X, A, c, B, d, threads=1, evaluator="rust")
     for threads in (2, 4, None):
-        y = S.folded_forward(X, A, c, B, d, threads=threads, evaluator="rust")
+        y = folded_forward(X, A, c, B, d, threads=threads, evaluator="rust")
         assert np.array_equal(y.view(np.uint64), one.view(np.uint64)), threads
 
 
 def test_the_switch_picks_the_evaluator(monkeypatch):
     calls = []
-    real = S.rust_evaluator()
+    real = rust_evaluator()
 
     def spy(*args, **kw):
         calls.append(kw)
         return real(*args, **kw)
 
-    monkeypatch.setattr(S, "_rust_forward", spy)
-    m = S.load_model(MODEL)
+    monkeypatch.setattr(evaluator, "_rust_forward", spy)
+    m = load_model(MODEL)
     X = np.array([[0.01, 0.3, 0.7], [0.02, 0.6, 0.4]])
     fast = m.predict(X)
     assert calls == [{"threads": None}]  # the default ("auto") takes Rust
-    monkeypatch.setattr(S, "DEFAULT_EVALUATOR", "numpy")
+    monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "numpy")
     ref = m.predict(X)
     assert len(calls) == 1  # forced to numpy: Rust not called
     assert np.max(np.abs(fast - ref)) <= 1e-12
@@ -150,15 +153,15 @@ def test_the_switch_picks_the_evaluator(monkeypatch):
     m.threads = 2
     m.predict(X)
     assert calls[-1] == {"threads": 2}
-    monkeypatch.setattr(S, "_rust_forward", None)  # an extension without folded_forward
+    monkeypatch.setattr(evaluator, "_rust_forward", None)  # an extension without folded_forward
     m.evaluator = None
-    monkeypatch.setattr(S, "DEFAULT_EVALUATOR", "auto")
+    monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "auto")
     assert np.array_equal(m.predict(X), ref)  # auto falls back to numpy
     m.evaluator = "rust"
     with pytest.raises(RuntimeError, match="folded_forward"):
         m.predict(X)
     with pytest.raises(ValueError, match="evaluator"):
-        S.folded_forward(X, m._A, m._c, m._B, m._d, evaluator="fortran")
+        folded_forward(X, m._A, m._c, m._B, m._d, evaluator="fortran")
 
 
 @pytest.mark.parametrize(
@@ -192,11 +195,11 @@ def test_binding_shape_errors_are_value_errors_naming_the_argument(bad, arg):
 def test_fast_prediction_needs_neither_sklearn_nor_pandas():
     code = (
         "import sys, numpy as np\n"
-        "from gravelbed import surrogate as S\n"
-        f"m = S.load_model({str(MODEL)!r})\n"
+        "from gravelbed.learn.portable import load_model, rust_evaluator\n"
+        f"m = load_model({str(MODEL)!r})\n"
         "p = m.predict(np.array([[0.01, 0.3, 0.7], [0.02, 0.2, 0.8]]))\n"
         "assert p.shape == (2,) and np.all((p > 0) & (p < 1))\n"
-        "assert S.rust_evaluator() is not None and 'gravelbed._dem' in sys.modules\n"
+        "assert rust_evaluator() is not None and 'gravelbed._dem' in sys.modules\n"
         "bad = [k for k in sys.modules if k.split('.')[0] in ('sklearn', 'pandas', 'scipy')]\n"
         "assert not bad, bad\n"
         "print('ok')\n"

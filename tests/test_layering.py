@@ -44,6 +44,7 @@ def test_the_domain_modules_are_found():
     mods = _domain_modules()
     names = ["gravelbed.sections", "gravelbed.surrogate", "gravelbed.workflows.reproduce"]
     names.append("gravelbed.progress")
+    names.append("gravelbed.learn.portable")
     for name in names:
         assert name in mods
     assert not any(m.startswith("gravelbed.cli") for m in mods)
@@ -80,11 +81,63 @@ def test_the_cli_does_load_typer_and_rich():
     assert res == {"typer": True, "rich": True}
 
 
-@pytest.mark.parametrize("entry", ["gravelbed.predict_porosity", "gravelbed.surrogate.load_model"])
+def test_importing_the_portable_model_loads_neither_sklearn_nor_pandas_nor_the_estimator():
+    """``import gravelbed.learn.portable`` (the model, the loader, predict_porosity) loads numpy only, not
+    scikit-learn or pandas, and none of the training modules: the circle portable <-> estimator of the
+    architecture review (section 4) is not there even as a lazy import, since a fitted estimator is
+    accepted through its ``portable()`` method."""
+    res = _fresh(
+        "import json, sys\nimport gravelbed.learn.portable\n"
+        "big = ('sklearn', 'pandas', 'scipy')\n"
+        "mine = ('gravelbed.learn.estimator', 'gravelbed.learn.training', 'gravelbed.surrogate')\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in big or m.startswith(mine))))\n"
+    )
+    assert res == [], res
+    training = {f"gravelbed.learn.{m}" for m in ("estimator", "model_selection", "training", "toy", "onnx")}
+    learn = ROOT / "python" / "gravelbed" / "learn"
+    for name in ("portable", "evaluator", "inputs"):
+        imported = _imported_modules(learn / f"{name}.py", f"gravelbed.learn.{name}")
+        assert "gravelbed.learn.schema" in imported or name != "portable"  # the resolution does work
+        assert not (imported & training), (name, imported & training)
+        assert "gravelbed.surrogate" not in imported, name
+
+
+def test_old_surrogate_path_warns_reexports_and_forwards_the_evaluator_switch():
+    """gravelbed.surrogate stays one release: it warns, gives every name it had from its new home, and
+    ``gravelbed.surrogate.DEFAULT_EVALUATOR = ...`` (docs/surrogate.md) still switches the evaluator."""
+    import importlib
+    import warnings
+
+    from gravelbed.learn import estimator, evaluator, portable, toy, training
+
+    sys.modules.pop("gravelbed.surrogate", None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        old = importlib.import_module("gravelbed.surrogate")
+    assert any(issubclass(w.category, DeprecationWarning) for w in caught)
+    assert old.PortableModel is portable.PortableModel and old.PorosityFNN is estimator.PorosityFNN
+    assert old.train_dataset is training.train_dataset and old.toy_dataset is toy.toy_dataset
+    assert old.folded_forward is evaluator.folded_forward and old.InputError is portable.InputError
+    missing = [n for n in old.__all__ if not hasattr(old, n)]
+    assert not missing, missing
+    before = evaluator.DEFAULT_EVALUATOR
+    try:
+        old.DEFAULT_EVALUATOR = "numpy"
+        assert evaluator.DEFAULT_EVALUATOR == "numpy" == old.DEFAULT_EVALUATOR
+    finally:
+        evaluator.DEFAULT_EVALUATOR = before
+    assert old.DEFAULT_EVALUATOR == before
+
+
+@pytest.mark.parametrize(
+    "entry",
+    ["gravelbed.predict_porosity", "gravelbed.learn.portable.load_model", "gravelbed.surrogate.load_model"],
+)
 def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
     """Loading a saved model and predicting with it (the numpy-only path, through the package's public
     face or the loader) never imports scikit-learn or pandas: a model JSON works where only numpy is."""
-    from gravelbed.surrogate import PorosityFNN, toy_dataset
+    from gravelbed.learn.estimator import PorosityFNN
+    from gravelbed.learn.toy import toy_dataset
 
     df, _ = toy_dataset(2, n_runs=3, planes=30, seed=3)
     feats = ["location", "fine", "coarse"]
@@ -110,18 +163,19 @@ def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
 
 
 def test_help_facts_kept_in_the_cli_match_their_owners():
-    from gravelbed import predictors, surrogate
+    from gravelbed import predictors
     from gravelbed.cli import coupling, learn
     from gravelbed.cli import porosity as cli_porosity
     from gravelbed.cli.porosity import Layout, PercentileFit
     from gravelbed.coupling import PREDICTOR_METHODS, SURROGATE_METHOD
     from gravelbed.learn import features
+    from gravelbed.learn.portable import IN_PACKING
     from gravelbed.samples import LAYOUTS
     from gravelbed.workflows import sample_porosity as porosity
 
     assert tuple(v.value for v in Layout) == LAYOUTS
     assert learn.CPM_K_POURED == predictors.CPM_K_POURED
-    assert learn.IN_PACKING == surrogate.IN_PACKING
+    assert learn.IN_PACKING == IN_PACKING
     assert coupling.PREDICTOR_METHODS == tuple(PREDICTOR_METHODS)
     assert coupling.SURROGATE_METHOD == SURROGATE_METHOD
     assert cli_porosity.DEFAULT_FRICTION == features.DEFAULT_FRICTION

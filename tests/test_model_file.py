@@ -26,9 +26,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from gravelbed import surrogate as S
 from gravelbed.cli import app
 from gravelbed.coupling import codegen
+from gravelbed.learn.portable import FORMAT, FORMAT_VERSION, PortableModel, load_model
 from gravelbed.learn.schema import ModelFileError
 
 GCC = shutil.which("gcc")
@@ -42,8 +42,8 @@ def _doc(p_frac: int = 2, h: int = 3, K: int = 2, location: bool = True, seed: i
     feats = (["location"] if location else []) + fracs
     p = len(feats)
     return {
-        "format": S.FORMAT,
-        "format_version": S.FORMAT_VERSION,
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
         "created": "2026-01-01T00:00:00+00:00",
         "gravelbed_version": "0.1.0",
         "dataset": {"file": "ds.parquet", "sha256": "0" * 64},
@@ -71,7 +71,7 @@ def _write(tmp_path, doc, name="model.json") -> str:
 
 
 def test_valid_document_loads(tmp_path):
-    m = S.load_model(_write(tmp_path, _doc()))
+    m = load_model(_write(tmp_path, _doc()))
     assert m.features == ["location", "f1", "f2"]
     p = m.predict({"location": [0.5], "f1": [0.3], "f2": [0.7]})
     assert np.isfinite(p).all()
@@ -122,7 +122,7 @@ def test_tampered_model_refused_naming_file_and_field(tmp_path, where, value, wo
     doc = _set(copy.deepcopy(_doc()), where, value)
     path = _write(tmp_path, doc)
     with pytest.raises(ModelFileError) as ei:
-        S.load_model(path)
+        load_model(path)
     msg = str(ei.value)
     assert msg.startswith(path + ":"), msg
     assert words in msg, msg
@@ -145,13 +145,13 @@ def test_truncated_or_foreign_files_refused(tmp_path, content, words):
     path = tmp_path / "m.json"
     path.write_bytes(content)
     with pytest.raises(ModelFileError, match=words):
-        S.load_model(path)
+        load_model(path)
 
 
 def test_utf8_bom_model_loads(tmp_path):
     path = tmp_path / "bom.json"
     path.write_bytes(b"\xef\xbb\xbf" + json.dumps(_doc()).encode())
-    assert S.load_model(path).n_members == 2
+    assert load_model(path).n_members == 2
 
 
 def test_cli_predict_and_export_refuse_tampered_model_with_exit_2(tmp_path):
@@ -175,7 +175,7 @@ def test_comment_text_cannot_close_a_comment():
 
 
 def test_header_name_with_comment_or_quote_is_refused():
-    m = S.PortableModel(_doc())
+    m = PortableModel(_doc())
     for bad in ['x".h', "x*/.h", "a\nb.h"]:
         with pytest.raises(ValueError, match="header name"):
             codegen.c_sources(m, header_name=bad)
@@ -185,8 +185,8 @@ def test_header_name_with_comment_or_quote_is_refused():
 def test_c_pair_from_two_models_does_not_compile(tmp_path):
     if GCC is None:
         pytest.skip("gcc not installed")
-    h1, _ = codegen.c_sources(S.PortableModel(_doc(seed=1)), header_name="g.h")
-    _, c2 = codegen.c_sources(S.PortableModel(_doc(seed=2)), header_name="g.h")
+    h1, _ = codegen.c_sources(PortableModel(_doc(seed=1)), header_name="g.h")
+    _, c2 = codegen.c_sources(PortableModel(_doc(seed=2)), header_name="g.h")
     (tmp_path / "g.h").write_text(h1)
     (tmp_path / "g.c").write_text(c2)
     r = subprocess.run(
@@ -197,7 +197,7 @@ def test_c_pair_from_two_models_does_not_compile(tmp_path):
 
 def test_write_c_is_all_or_nothing(tmp_path, monkeypatch):
     """When the second file cannot be moved into place, the first is put back: no new .h beside an old .c."""
-    m1, m2 = S.PortableModel(_doc(seed=1)), S.PortableModel(_doc(seed=2))
+    m1, m2 = PortableModel(_doc(seed=1)), PortableModel(_doc(seed=2))
     out = tmp_path / "g.c"
     h, c = codegen.write_c(m1, out)
     old_h, old_c = h.read_text(), c.read_text()
@@ -260,7 +260,7 @@ _PATHS = [
 def test_fuzzed_documents_raise_only_model_file_error(where, value):
     doc = _set(copy.deepcopy(_doc()), where, value)
     try:
-        m = S.PortableModel(doc, source="fuzz.json")
+        m = PortableModel(doc, source="fuzz.json")
     except ModelFileError as e:
         assert str(e).startswith("fuzz.json: ")
         return
@@ -285,7 +285,7 @@ def test_fuzzed_bytes_raise_only_model_file_error(tmp_path_factory, data):
     path = tmp_path_factory.mktemp("fz") / "m.json"
     path.write_bytes(bytes(raw[:cut] if data.draw(st.booleans()) else raw))
     try:
-        m = S.load_model(path)
+        m = load_model(path)
     except ModelFileError:
         return
     assert all(math.isfinite(v) for v in m.x_mean) and np.isfinite(m.W1).all()
@@ -318,7 +318,7 @@ def test_generated_c_from_fuzzed_metadata_holds_only_the_model_functions(
     model_file = tmp_path / "m.json"
     model_file.write_text(json.dumps(doc))
     src_name = codegen.comment_text(fname).replace("/", "_") or "x"
-    m = S.load_model(model_file)
+    m = load_model(model_file)
     hdr, src = codegen.c_sources(m, header_name=f"{src_name}.h")
     (tmp_path / f"{src_name}.h").write_text(hdr)
     (tmp_path / "gen.c").write_text(src)
@@ -340,7 +340,7 @@ def test_generated_c_from_fuzzed_metadata_holds_only_the_model_functions(
 def test_generated_fortran_from_fuzzed_metadata_holds_only_the_module(tmp_path, created, version):
     doc = _doc()
     doc.update(created=created, gravelbed_version=version)
-    src = codegen.fortran_source(S.PortableModel(doc))
+    src = codegen.fortran_source(PortableModel(doc))
     (tmp_path / "g.f90").write_text(src)
     r = subprocess.run(
         [GFORTRAN, "-std=f2008", "-c", "g.f90", "-o", "g.o"], cwd=tmp_path, capture_output=True, text=True

@@ -271,12 +271,12 @@ def full_dir(tmp_path):
 
 
 def test_full_disk_every_writer_clean_error_nothing_left(full_dir):
-    from gravelbed import surrogate as S
     from gravelbed.coupling import codegen
     from gravelbed.engines.native import DriverState, write_checkpoint
+    from gravelbed.learn.portable import PortableModel
 
     big = _snap(3000)
-    model = S.PortableModel(_model_doc(features=40, hidden=60))
+    model = PortableModel(_model_doc(features=40, hidden=60))
     filler = os.urandom(30_000)
     (full_dir / "filler").write_bytes(filler)  # leave less room than each file needs
     writers = {
@@ -299,13 +299,13 @@ def test_full_disk_every_writer_clean_error_nothing_left(full_dir):
 
 
 def _model_doc(features: int = 3, hidden: int = 4) -> dict:
-    from gravelbed import surrogate as S
+    from gravelbed.learn.portable import FORMAT, FORMAT_VERSION
 
     rs = np.random.RandomState(0)
     fr = [f"f{i}" for i in range(features)]
     return {
-        "format": S.FORMAT,
-        "format_version": S.FORMAT_VERSION,
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
         "input_schema": {"features": fr, "fraction_features": fr},
         "scaler": {"mean": [0.1] * features, "scale": [0.2] * features},
         "target": {"mean": 0.4, "scale": 0.05},

@@ -63,9 +63,11 @@ def test_file_sha256_streams_the_bytes(tmp_path):
     data = bytes(range(256)) * 10_000  # more than one 1 MiB block
     p.write_bytes(data)
     assert file_sha256(p) == hashlib.sha256(data).hexdigest()
-    from gravelbed import surrogate
+    with pytest.warns(DeprecationWarning, match="gravelbed.surrogate"):
+        import gravelbed.surrogate as old  # the old path, kept one release for users
 
-    assert surrogate.file_sha256 is file_sha256  # the old path, kept for users
+        importlib.reload(old)
+    assert old.file_sha256 is file_sha256
 
 
 def test_json_sha256_is_key_order_free():

@@ -33,7 +33,8 @@ FRINGS = [f"Frings et al. (2011), p < {v:g} mm" for v in P.FRINGS_P_READINGS_MM]
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory):
     """A tiny surrogate on the toy data of classification 2 (location, fine, coarse), K = 2."""
-    from gravelbed.surrogate import PorosityFNN, toy_dataset
+    from gravelbed.learn.estimator import PorosityFNN
+    from gravelbed.learn.toy import toy_dataset
 
     df, meta = toy_dataset(classification=2, n_runs=4, planes=30, seed=0)
     feats = meta["feature_columns"]
@@ -98,7 +99,7 @@ def test_flags_follow_the_declared_validity_ranges(tmp_path):
 
 
 def test_cli_with_model_interval_location_and_training_range(tmp_path, model_file):
-    from gravelbed.surrogate import load_model
+    from gravelbed.learn.portable import load_model
 
     path, lo, hi = model_file
     m = load_model(path)
@@ -169,7 +170,7 @@ def test_explicit_layout_and_percentile_table(tmp_path):
 def test_model_without_interval_and_clipped_prediction_is_flagged():
     """A hand-made one-member model: y = 3·logistic(50·fine) − 1 → 2 at fine = 0.5, clipped below 1."""
     from gravelbed.grainsize import GrainSizeSample
-    from gravelbed.surrogate import PortableModel
+    from gravelbed.learn.portable import PortableModel
 
     doc = {
         "format": "gravelbed-fnn",
@@ -347,20 +348,20 @@ def test_console_says_the_surrogate_interval_is_in_packing(tmp_path, model_file)
 def test_every_default_location_comes_from_surrogate_default_location(tmp_path, model_file, monkeypatch):
     """Moving the one default (here to the lower end of the training range) moves it in the porosity and
     predict commands, the Python API and the Fortran/C export alike."""
-    from gravelbed import surrogate as S
     from gravelbed.coupling import codegen
+    from gravelbed.learn import portable
 
     path = model_file[0]
-    m = S.load_model(path)
+    m = portable.load_model(path)
     lo = float(m.train_min[m.features.index("location")])
-    assert lo != S.default_location(m)
-    monkeypatch.setattr(S, "default_location", lambda model: lo)
+    assert lo != portable.default_location(m)
+    monkeypatch.setattr(portable, "default_location", lambda model: lo)
     out = tmp_path / "o.csv"
     r = runner.invoke(app, ["porosity", str(DATA / "classes_wide.csv"), "-o", str(out), "--model", str(path)])
     assert r.exit_code == 0, r.output
     assert all(f"location={lo:.6g};" in s for s in _rows(out).query("kind == 'surrogate'")["inputs"])
     fr = {"fine": [0.2], "coarse": [0.8]}
-    assert S.predict_porosity(m, fr)[0] == S.predict_porosity(m, {**fr, "location": [lo]})[0]
+    assert portable.predict_porosity(m, fr)[0] == portable.predict_porosity(m, {**fr, "location": [lo]})[0]
     r = runner.invoke(app, ["predict", "--model", str(path), "--fractions", "0.2,0.8"])
     assert r.exit_code == 0 and f"location = {lo:.4g} m" in r.output, r.output
     assert codegen.export_spec(path).default_location == lo

@@ -97,7 +97,8 @@ def test_page_renders_in_a_headless_browser(page, tmp_path):
 def test_report_with_a_surrogate_model(tmp_path):
     """A tiny surrogate (toy data of classification 2: location, fine, coarse): its value and interval
     appear in the summary and as an error bar row in the porosity table."""
-    from gravelbed.surrogate import PorosityFNN, toy_dataset
+    from gravelbed.learn.estimator import PorosityFNN
+    from gravelbed.learn.toy import toy_dataset
 
     df, meta = toy_dataset(classification=2, n_runs=4, planes=30, seed=0)
     est = PorosityFNN(hidden=3, n_ensemble=2, random_state=0, max_iter=200)

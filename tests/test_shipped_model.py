@@ -26,7 +26,7 @@ from typer.testing import CliRunner
 import gravelbed
 from gravelbed.cli import app
 from gravelbed.grainsize import GrainSizeSample
-from gravelbed.surrogate import HELD_OUT_GSDS, load_shipped_model, model_scope, shipped_model_path
+from gravelbed.learn.portable import HELD_OUT_GSDS, load_shipped_model, model_scope, shipped_model_path
 from gravelbed.workflows.sample_porosity import SHIPPED, predict_samples, sample_results
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -239,7 +239,8 @@ def test_model_input_cli_default_prints_the_domain_of_every_layer(tmp_path):
 
 
 def test_a_per_plane_model_given_with_model_replaces_the_shipped_one(tmp_path):
-    from gravelbed.surrogate import PorosityFNN, toy_dataset
+    from gravelbed.learn.estimator import PorosityFNN
+    from gravelbed.learn.toy import toy_dataset
 
     df, meta = toy_dataset(classification=2, n_runs=4, planes=30, seed=0)
     est = PorosityFNN(hidden=3, n_ensemble=2, random_state=0, max_iter=200)

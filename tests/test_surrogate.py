@@ -8,10 +8,28 @@ import warnings
 import numpy as np
 import pytest
 
-from gravelbed import surrogate as S
+from gravelbed.io.hashing import file_sha256
+from gravelbed.learn.estimator import PorosityFNN
+from gravelbed.learn.evaluator import fold_network, folded_forward, mlp_forward
+from gravelbed.learn.inputs import InputError
+from gravelbed.learn.model_selection import cv_hidden_sizes, split_indices
+from gravelbed.learn.onnx import export_onnx
+from gravelbed.learn.portable import (
+    FORMAT,
+    HELD_OUT_PACKINGS,
+    IN_PACKING,
+    OutOfTrainingRangeWarning,
+    PhysicalBoundsWarning,
+    PortableModel,
+    load_model,
+    model_scope,
+    predict_porosity,
+)
+from gravelbed.learn.toy import toy_dataset, toy_porosity, write_toy_dataset
+from gravelbed.learn.training import train_dataset
 from gravelbed.metrics import coverage, rmse
 
-pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.surrogate.OutOfTrainingRangeWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.learn.portable.OutOfTrainingRangeWarning")
 
 FEATS = ["location", "fine", "coarse"]
 FAST = {"max_iter": 300, "n_iter_no_change": 20}
@@ -19,7 +37,7 @@ FAST = {"max_iter": 300, "n_iter_no_change": 20}
 
 @pytest.fixture(scope="module")
 def toy():
-    df, meta = S.toy_dataset(2, n_runs=6, planes=50, noise=0.002, seed=3)
+    df, meta = toy_dataset(2, n_runs=6, planes=50, noise=0.002, seed=3)
     return df, meta
 
 
@@ -27,7 +45,7 @@ def toy():
 def fitted(toy):
     df, _ = toy
     tr = df["split"] == "train"
-    est = S.PorosityFNN(n_ensemble=3, **FAST).fit(
+    est = PorosityFNN(n_ensemble=3, **FAST).fit(
         df.loc[tr, FEATS], df.loc[tr, "porosity"], groups=df.loc[tr, "run_id"]
     )
     return est
@@ -37,10 +55,10 @@ def test_fnn_recovers_known_smooth_function(toy):
     """Stated accuracy: RMSE against the noise-free function < 0.006 (noise σ = 0.002)."""
     df, _ = toy
     tr = (df["split"] == "train").to_numpy()
-    est = S.PorosityFNN(max_iter=1000, calibration_fraction=0.0, random_state=1)
+    est = PorosityFNN(max_iter=1000, calibration_fraction=0.0, random_state=1)
     assert est.fit(df.loc[tr, FEATS], df.loc[tr, "porosity"]) is est
     te = df.loc[~tr]
-    truth = S.toy_porosity(te["fine"].to_numpy(), te["location"].to_numpy())
+    truth = toy_porosity(te["fine"].to_numpy(), te["location"].to_numpy())
     err = rmse(est.predict(te[FEATS]), truth)
     assert err < 0.006, err
 
@@ -53,30 +71,30 @@ def test_numpy_evaluator_matches_sklearn(fitted, toy):
     m = fitted.portable()
     Xa = X.to_numpy()
     args = (m.x_mean, m.x_scale, m.W1, m.b1, m.W2, m.b2, m.y_mean, m.y_scale)
-    literal = S.mlp_forward(Xa, *args)  # the literal evaluator (scaler, logistic, linear output)
+    literal = mlp_forward(Xa, *args)  # the literal evaluator (scaler, logistic, linear output)
     assert np.max(np.abs(literal.mean(axis=0) - ref)) < 1e-12
     assert np.max(np.abs(m.predict_members(Xa) - literal)) < 1e-12
     sk_members = np.stack([net.predict(fitted.scaler_.transform(Xa)) for net in fitted.members_])
     assert np.max(np.abs(literal - (sk_members * fitted.y_scale_ + fitted.y_mean_))) < 1e-12
     # chunking and threads do not change the result beyond BLAS rounding of the last bit
-    assert np.allclose(S.mlp_forward(Xa, *args, chunk=7), literal, rtol=0, atol=1e-15)
-    A, c, B, d = S.fold_network(*args)
-    one = S.folded_forward(Xa, A, c, B, d)
-    assert np.allclose(S.folded_forward(Xa, A, c, B, d, chunk=16, threads=2), one, rtol=0, atol=1e-15)
+    assert np.allclose(mlp_forward(Xa, *args, chunk=7), literal, rtol=0, atol=1e-15)
+    A, c, B, d = fold_network(*args)
+    one = folded_forward(Xa, A, c, B, d)
+    assert np.allclose(folded_forward(Xa, A, c, B, d, chunk=16, threads=2), one, rtol=0, atol=1e-15)
 
 
 def test_save_load_predict_identical(fitted, toy, tmp_path):
     df, _ = toy
     path = tmp_path / "model.json"
     fitted.save(path)
-    loaded = S.load_model(path)
+    loaded = load_model(path)
     X = df[FEATS]
     assert np.array_equal(loaded.predict(X), fitted.predict(X))
     lo1, hi1 = fitted.predict_interval(X)[1:]
-    lo2, hi2 = S.predict_porosity(path, X, interval=True)[1:]
+    lo2, hi2 = predict_porosity(path, X, interval=True)[1:]
     assert np.array_equal(lo1, lo2) and np.array_equal(hi1, hi2)
     doc = json.loads(path.read_text())
-    assert doc["format"] == S.FORMAT and doc["input_schema"]["features"] == FEATS
+    assert doc["format"] == FORMAT and doc["input_schema"]["features"] == FEATS
     assert doc["input_schema"]["units"]["location"] == "m"
     assert len(doc["members"]) == 3 and doc["gravelbed_version"]
     assert {"mean", "scale"} <= set(doc["scaler"]) and "training" in doc
@@ -87,7 +105,7 @@ def test_prediction_needs_neither_sklearn_nor_pandas(fitted, tmp_path):
     fitted.save(path)
     code = (
         "import sys, numpy as np\n"
-        "from gravelbed.surrogate import load_model, predict_porosity\n"
+        "from gravelbed.learn.portable import load_model, predict_porosity\n"
         f"m = load_model({str(path)!r})\n"
         "p = predict_porosity(m, np.array([[0.01, 0.3, 0.7], [0.02, 0.2, 0.8]]))\n"
         "assert p.shape == (2,) and np.all((p > 0) & (p < 1))\n"
@@ -102,11 +120,11 @@ def test_prediction_needs_neither_sklearn_nor_pandas(fitted, tmp_path):
 def test_predict_porosity_accepts_array_row_dataframe_mapping(fitted, toy):
     df, _ = toy
     X = df[FEATS].iloc[:5]
-    ref = S.predict_porosity(fitted, X.to_numpy())
+    ref = predict_porosity(fitted, X.to_numpy())
     shuffled = df[["porosity", "coarse", "run_id", "fine", "location"]].iloc[:5]
-    assert np.array_equal(S.predict_porosity(fitted, shuffled), ref)
-    assert np.array_equal(S.predict_porosity(fitted, {k: X[k].to_numpy() for k in FEATS}), ref)
-    assert S.predict_porosity(fitted, X.to_numpy()[0]) == pytest.approx(ref[0], abs=0)
+    assert np.array_equal(predict_porosity(fitted, shuffled), ref)
+    assert np.array_equal(predict_porosity(fitted, {k: X[k].to_numpy() for k in FEATS}), ref)
+    assert predict_porosity(fitted, X.to_numpy()[0]) == pytest.approx(ref[0], abs=0)
 
 
 @pytest.mark.parametrize(
@@ -122,35 +140,35 @@ def test_predict_porosity_accepts_array_row_dataframe_mapping(fitted, toy):
     ],
 )
 def test_clear_errors(fitted, X, match):
-    with pytest.raises(S.InputError, match=match):
-        S.predict_porosity(fitted, X)
+    with pytest.raises(InputError, match=match):
+        predict_porosity(fitted, X)
 
 
 def test_missing_dataframe_column(fitted, toy):
     df, _ = toy
-    with pytest.raises(S.InputError, match="lacks the model's input column"):
-        S.predict_porosity(fitted, df[["location", "fine"]])
+    with pytest.raises(InputError, match="lacks the model's input column"):
+        predict_porosity(fitted, df[["location", "fine"]])
 
 
 def test_fraction_tolerance_is_accepted(fitted):
-    S.predict_porosity(fitted, np.array([[0.01, 0.3, 0.7 + 5e-4]]))
+    predict_porosity(fitted, np.array([[0.01, 0.3, 0.7 + 5e-4]]))
 
 
 def test_out_of_training_range_warns(fitted):
-    with pytest.warns(S.OutOfTrainingRangeWarning, match="outside the training range"):
-        S.predict_porosity(fitted, np.array([[0.5, 0.99, 0.01]]))  # location 0.5 m, never trained on
+    with pytest.warns(OutOfTrainingRangeWarning, match="outside the training range"):
+        predict_porosity(fitted, np.array([[0.5, 0.99, 0.01]]))  # location 0.5 m, never trained on
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         mid = (fitted.train_min_ + fitted.train_max_) / 2
-        S.predict_porosity(fitted, np.array([[mid[0], 0.3, 0.7]]))
+        predict_porosity(fitted, np.array([[mid[0], 0.3, 0.7]]))
 
 
 def test_output_is_clipped_to_unit_interval(fitted):
     doc = fitted.to_dict()
     for m in doc["members"]:
         m["b2"] += 1e3  # push the linear output far above 1
-    bad = S.PortableModel(doc)
-    with pytest.warns(S.PhysicalBoundsWarning):
+    bad = PortableModel(doc)
+    with pytest.warns(PhysicalBoundsWarning):
         p = bad.predict(np.array([[0.01, 0.3, 0.7]]))
     assert 0 < p[0] < 1
     d = bad.predict_details(np.array([[0.01, 0.3, 0.7]]), warn=False)
@@ -185,16 +203,16 @@ def test_sklearn_conventions(fitted):
 def test_seeded_and_reproducible(toy):
     df, _ = toy
     X, y = df[FEATS].iloc[:120], df["porosity"].iloc[:120]
-    a = S.PorosityFNN(n_ensemble=2, max_iter=30, random_state=7).fit(X, y)
-    b = S.PorosityFNN(n_ensemble=2, max_iter=30, random_state=7).fit(X, y)
-    c = S.PorosityFNN(n_ensemble=2, max_iter=30, random_state=8).fit(X, y)
+    a = PorosityFNN(n_ensemble=2, max_iter=30, random_state=7).fit(X, y)
+    b = PorosityFNN(n_ensemble=2, max_iter=30, random_state=7).fit(X, y)
+    c = PorosityFNN(n_ensemble=2, max_iter=30, random_state=8).fit(X, y)
     assert a.to_dict()["members"] == b.to_dict()["members"]
     assert a.to_dict()["members"] != c.to_dict()["members"]
 
 
 def test_cv_hidden_sizes_curve(toy):
     df, _ = toy
-    curve = S.cv_hidden_sizes(
+    curve = cv_hidden_sizes(
         df[FEATS], df["porosity"], sizes=(2, 6), n_splits=3, groups=df["run_id"], max_iter=40
     )
     assert [c["hidden"] for c in curve] == [2, 6]
@@ -203,24 +221,24 @@ def test_cv_hidden_sizes_curve(toy):
 
 def test_splits(toy):
     df, _ = toy
-    tr, te = S.split_indices(df, "packing", seed=0)
+    tr, te = split_indices(df, "packing", seed=0)
     assert not set(df["run_id"].iloc[tr]) & set(df["run_id"].iloc[te])
-    tr, te = S.split_indices(df, "paper")
+    tr, te = split_indices(df, "paper")
     assert set(df["split"].iloc[te]) == {"test"} and len(tr) + len(te) == len(df)
     with pytest.raises(ValueError):
-        S.split_indices(df, "nope")
+        split_indices(df, "nope")
 
 
 @pytest.fixture(scope="module")
 def toy_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("ds") / "toy2.parquet"
-    S.write_toy_dataset(path, classification=2, n_runs=5, planes=40, seed=5)
+    write_toy_dataset(path, classification=2, n_runs=5, planes=40, seed=5)
     return path
 
 
 def test_train_dataset_metadata_and_hash(toy_file, tmp_path):
-    est, rep = S.train_dataset(toy_file, n_ensemble=2, max_iter=60, n_iter_no_change=10)
-    assert rep["sha256"] == S.file_sha256(toy_file)
+    est, rep = train_dataset(toy_file, n_ensemble=2, max_iter=60, n_iter_no_change=10)
+    assert rep["sha256"] == file_sha256(toy_file)
     assert {"test", "train", "packing_split_test"} <= set(rep)
     est.save(tmp_path / "m.json")
     doc = json.loads((tmp_path / "m.json").read_text())
@@ -245,7 +263,7 @@ def test_cli_train_evaluate_predict(toy_file, tmp_path):
     # no --location: the middle of the training range, the default of porosity, model-input and the export
     r = run(app, ["predict", "--model", str(model), "--fractions", "0.3,0.7"])
     assert r.exit_code == 0 and "middle of the model's training range" in r.output, r.output
-    m = S.load_model(model)
+    m = load_model(model)
     i = m.features.index("location")
     mid = 0.5 * (m.train_min[i] + m.train_max[i])
     expect = m.predict_details({"location": [mid], "fine": [0.3], "coarse": [0.7]}, warn=False)
@@ -261,17 +279,17 @@ def test_load_rejects_other_files(tmp_path):
     p = tmp_path / "x.json"
     p.write_text('{"format": "other"}')
     with pytest.raises(ValueError, match="not a gravelbed surrogate"):
-        S.load_model(p)
+        load_model(p)
     p.write_text("not json")
     with pytest.raises(ValueError, match="not a JSON model"):
-        S.load_model(p)
+        load_model(p)
 
 
 def test_onnx_export(fitted, tmp_path):
     pytest.importorskip("skl2onnx")
     ort = pytest.importorskip("onnxruntime")
     path = tmp_path / "m.onnx"
-    S.export_onnx(fitted, path)
+    export_onnx(fitted, path)
     sess = ort.InferenceSession(str(path))
     X = np.array([[0.01, 0.3, 0.7]])
     out = sess.run(None, {"X": X})[0].ravel()
@@ -286,21 +304,21 @@ def test_predict_porosity_defaults_a_missing_location_to_mid_training_range(fitt
     i = m.features.index("location")
     mid = 0.5 * (m.train_min[i] + m.train_max[i])
     fr = {"fine": X["fine"].to_numpy(), "coarse": X["coarse"].to_numpy()}
-    ref = S.predict_porosity(fitted, {**fr, "location": np.full(3, mid)})
-    assert np.array_equal(S.predict_porosity(fitted, fr), ref)
-    other = S.predict_porosity(fitted, {**fr, "location": np.full(3, 0.01)})
-    assert np.array_equal(S.predict_porosity(fitted, fr, location=0.01), other)
-    with pytest.raises(S.InputError, match="location is for a mapping"):
-        S.predict_porosity(fitted, X.to_numpy(), location=0.01)
+    ref = predict_porosity(fitted, {**fr, "location": np.full(3, mid)})
+    assert np.array_equal(predict_porosity(fitted, fr), ref)
+    other = predict_porosity(fitted, {**fr, "location": np.full(3, 0.01)})
+    assert np.array_equal(predict_porosity(fitted, fr, location=0.01), other)
+    with pytest.raises(InputError, match="location is for a mapping"):
+        predict_porosity(fitted, X.to_numpy(), location=0.01)
 
 
-@pytest.mark.parametrize("split, scope", [("paper", S.IN_PACKING), ("packing", S.HELD_OUT_PACKINGS)])
+@pytest.mark.parametrize("split, scope", [("paper", IN_PACKING), ("packing", HELD_OUT_PACKINGS)])
 def test_model_file_says_the_scope_of_its_scores(toy_file, tmp_path, split, scope):
-    est, _ = S.train_dataset(toy_file, n_ensemble=2, split=split, max_iter=60, n_iter_no_change=10)
+    est, _ = train_dataset(toy_file, n_ensemble=2, split=split, max_iter=60, n_iter_no_change=10)
     est.save(tmp_path / "m.json")
     doc = json.loads((tmp_path / "m.json").read_text())
     assert doc["scope"] == scope == doc["metrics"]["test"]["scope"]
-    assert S.model_scope(S.load_model(tmp_path / "m.json")) == scope
+    assert model_scope(load_model(tmp_path / "m.json")) == scope
 
 
 def test_cli_prints_the_paper_split_scores_and_interval_as_in_packing(toy_file, tmp_path):

@@ -8,7 +8,8 @@ from _synthetic_campaign import NOISE, write_campaign
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
-from gravelbed.surrogate import file_sha256, load_model
+from gravelbed.io.hashing import file_sha256
+from gravelbed.learn.portable import load_model
 
 runner = CliRunner()
 
