@@ -11,7 +11,7 @@ Stages, each in its own folder under OUTDIR with a ``manifest.json`` beside its 
     dem/bridging, dem/percolation   scenario -> snapshot.h5 (gravel pack, fines fed and settled)
     sections                        profile_<regime>_<axis>.parquet (eqs 5-10), slabs_<regime>.parquet
     datasets                        dataset-1...8.parquet, index.json (gravelbed.datasets.build_datasets)
-    fnn/dataset-<n>                 model.json, report.json, predictions.parquet (gravelbed.surrogate)
+    fnn/dataset-<n>                 model.json, report.json, predictions.parquet (gravelbed.learn.training)
     report                          OUTDIR/tables.md, OUTDIR/figures/*.png, OUTDIR/summary.json
 
 A manifest holds the hash of the stage's inputs (scenario fingerprint, upstream files' SHA-256, parameters,
@@ -298,13 +298,16 @@ def _datasets_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings)
 
 
 def _fnn_stage(pipe: Stages, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
-    from .. import sections, surrogate
+    from .. import sections
+    from ..learn.datasets import dataset_features, read_dataset
+    from ..learn.portable import OutOfTrainingRangeWarning
+    from ..learn.training import train_dataset
 
     outputs = ["model.json", "report.json", "predictions.parquet"]
 
     def run(folder: Path) -> dict[str, Any]:
         pipe.log(f"  training {st.n_ensemble} FNN(s) on Dataset-{n}")
-        est, rep = surrogate.train_dataset(
+        est, rep = train_dataset(
             dataset,
             hidden=st.hidden,
             n_ensemble=st.n_ensemble,
@@ -315,10 +318,10 @@ def _fnn_stage(pipe: Stages, n: int, dataset: Path, st: ReproduceSettings) -> St
         )
         est.save(folder / "model.json")
         atomic_write_text(folder / "report.json", json.dumps(rep, indent=1, default=str) + "\n")
-        df, meta = surrogate.read_dataset(dataset)
-        features, _ = surrogate.dataset_features(df, meta)
+        df, meta = read_dataset(dataset)
+        features, _ = dataset_features(df, meta)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", surrogate.OutOfTrainingRangeWarning)
+            warnings.simplefilter("ignore", OutOfTrainingRangeWarning)
             d = est.portable().predict_details(df[features])
         pred = pd.DataFrame(
             {

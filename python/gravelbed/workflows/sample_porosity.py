@@ -32,7 +32,8 @@ surrogate was not used. A per-plane model (in-packing skill) is shown but never 
 A per-plane surrogate takes the fractions in the model's own classes (``input_schema.class_edges_mm``,
 open-ended first and last class, as the datasets classify; checked against the file's classification first,
 see ``_model_class_edges``) and the plane ``location`` when the model has it. A bulk sample has no location:
-by default :func:`gravelbed.surrogate.default_location` is used (the middle of the model's training range of
+by default :func:`gravelbed.learn.portable.default_location` is used (the middle of the model's
+training range of
 ``location``: an interior plane, away from floor, walls and surface, where the packing is bulk-like);
 ``--location`` overrides it. The surrogate was trained on plane *area* fractions; for a random plane through
 an isotropic bed they equal the volume (= mass, one grain density) fractions (Delesse's principle), which is
@@ -316,8 +317,9 @@ def sample_results(
     ``temperature_c``); ``statistics`` the sample's summary with the GRADISTAT statistics
     (:func:`gravelbed.grains.statistics.gradistat`). ``model``: :data:`SHIPPED` (default: the shipped
     sample-level model), None (the formulas alone), a path to a model JSON or a loaded
-    :class:`gravelbed.surrogate.PortableModel`. ``friction`` and ``protocol`` are inputs of a sample-level
-    model (defaults 0.35, poured; :func:`gravelbed.surrogate.check_factors`), ``location`` of a per-plane
+    :class:`gravelbed.learn.portable.PortableModel`. ``friction`` and ``protocol`` are inputs of a
+    sample-level
+    model (defaults 0.35, poured; :func:`gravelbed.learn.inputs.check_factors`), ``location`` of a per-plane
     model that takes one; ``level`` the interval's (default the model's)."""
     from ..grains.conductivity import conductivity
     from ..grains.statistics import gradistat
@@ -334,7 +336,7 @@ def sample_results(
             "them out, or drop --no-model"
         )
     if friction is not None or protocol is not None:
-        from ..surrogate import check_factors
+        from ..learn.inputs import check_factors
 
         check_factors(friction, protocol)  # a bad value is refused before any model is read
     sur: list[list[dict[str, Any]]] = [[] for _ in samples]
@@ -433,7 +435,8 @@ def predict_samples(samples: list[GrainSizeSample], model=SHIPPED, **options) ->
     ``valid`` (no flag), ``flag_codes`` and the sample's ``recommended`` value, its ``recommended_method``
     (surrogate | formulas) and ``basis``. ``model``: :data:`SHIPPED` (default, the shipped sample-level
     surrogate), None (formulas only), a path to a model JSON or a loaded
-    :class:`gravelbed.surrogate.PortableModel`; ``options``: friction, protocol, location, level, n0, cpm_K,
+    :class:`gravelbed.learn.portable.PortableModel`; ``options``: friction, protocol, location,
+    level, n0, cpm_K,
     frings_p_mm, temperature_c (as :func:`sample_results`, which gives the per-sample statistics, summary
     and conductivity as well)."""
     res = sample_results(list(samples), model, **options)

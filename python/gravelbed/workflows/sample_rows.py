@@ -15,8 +15,8 @@ __all__ = ["SHIPPED", "VALIDITY_REL_TOL", "PHYSICAL_RANGE", "resolve_model"]
 
 SHIPPED = "shipped"
 """The default of every ``model`` argument here: the shipped sample-level surrogate
-(:func:`gravelbed.surrogate.load_shipped_model`). ``model=None`` gives the formulas alone; a path or a
-:class:`gravelbed.surrogate.PortableModel` gives that model."""
+(:func:`gravelbed.learn.portable.load_shipped_model`). ``model=None`` gives the formulas alone; a path or a
+:class:`gravelbed.learn.portable.PortableModel` gives that model."""
 
 VALIDITY_REL_TOL = 5e-3
 """A statistic within 0.5 % of a validity bound counts as inside it: the flag is decided on the unrounded
@@ -64,8 +64,8 @@ def _num(x) -> float | None:
 def resolve_model(model) -> tuple[Any, str]:
     """(the loaded model or None, its label in the results) for a ``model`` argument: :data:`SHIPPED`
     (the shipped sample-level model), None (no surrogate), a path to a model JSON or a loaded
-    :class:`gravelbed.surrogate.PortableModel`."""
-    from ..surrogate import load_model, load_shipped_model
+    :class:`gravelbed.learn.portable.PortableModel`."""
+    from ..learn.portable import load_model, load_shipped_model
 
     if model is None:
         return None, ""

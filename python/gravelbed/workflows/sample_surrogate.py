@@ -32,10 +32,11 @@ def _model_class_edges(model, required: bool = True) -> list[float] | None:
     with ``input_schema.classification`` (1: the paper's nine classes, 2: fine/coarse at 2 mm) and with
     ``dataset.meta.class_edges_mm`` (the dataset it was trained on) where those are recorded. A file without
     edges is taken at its fraction names only when they are a classification's (f1..f9, fine/coarse).
-    Anything else is a :class:`gravelbed.surrogate.ModelFileError` naming the file and the field, since the
+    Anything else is a :class:`gravelbed.learn.portable.ModelFileError` naming the file and the
+    field, since the
     fractions would be fed to the wrong classes. ``required=False`` returns None for a file that records
     no classes at all (its inputs are then labelled by name only), but still refuses a contradiction."""
-    from ..surrogate import PAPER_CLASS_EDGES_MM, ModelFileError
+    from ..learn.portable import PAPER_CLASS_EDGES_MM, ModelFileError
 
     class_edges = {1: list(PAPER_CLASS_EDGES_MM), 2: [2.0]}  # the classifications' edges (mm)
     src = getattr(model, "source", "model")
@@ -79,9 +80,10 @@ def _model_class_edges(model, required: bool = True) -> list[float] | None:
 
 
 def default_location(model) -> float:
-    """The default plane location (m) of a model that takes one: :func:`gravelbed.surrogate.default_location`
+    """The default plane location (m) of a model that takes one:
+    :func:`gravelbed.learn.portable.default_location`
     (the middle of its training range), the one default of every command, the Python API and the export."""
-    from ..surrogate import default_location as _default
+    from ..learn.portable import default_location as _default
 
     return _default(model)
 
@@ -108,7 +110,7 @@ def _surrogate(model, samples, location, level, model_name: str) -> list[dict[st
     """Rows of a per-plane model: the sample's fractions in the model's classes (+ location), flags for
     every input outside the training range (``training``), clipping, implausible values and, unless the
     model was scored on held-out packings, ``in-packing``."""
-    from ..surrogate import IN_PACKING, model_scope
+    from ..learn.portable import IN_PACKING, model_scope
 
     scope = model_scope(model)
     X = surrogate_inputs(model, samples, location)
@@ -167,11 +169,11 @@ def _interval_level(model, level: float | None) -> float | None:
 
 def _sample_surrogate(model, samples, friction, protocol, level, model_name: str) -> list[dict[str, Any]]:
     """Rows of a sample-level model (``kind: "sample"``): each sample's scale-free descriptors and the
-    packing factors (:func:`gravelbed.surrogate.sample_model_inputs`), the porosity with its interval at
+    packing factors (:func:`gravelbed.learn.inputs.sample_model_inputs`), the porosity with its interval at
     the model's level (or ``level``), and the applicability-domain test: ``domain`` inside | outside and
     ``domain_distance``; outside, the flag ``domain`` names the inputs outside the training range and the
     distance against the threshold, and says by how much the interval was widened."""
-    from ..surrogate import check_factors, sample_model_inputs
+    from ..learn.inputs import check_factors, sample_model_inputs
 
     fr, pr = check_factors(friction, protocol)
     X = sample_model_inputs(model, samples, fr, pr)
