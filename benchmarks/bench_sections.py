@@ -1,4 +1,4 @@
-"""Benchmark: cross-section profiles, 500 planes through 3e5 spheres (gravelbed.sections.profile).
+"""Benchmark: cross-section profiles, 500 planes through 3e5 spheres (gravelbed.analysis.sections.profile).
 
     python benchmarks/bench_sections.py [--n 300000] [--planes 500] [--repeat 3]
 
@@ -19,8 +19,8 @@ import time
 
 import numpy as np
 
-from gravelbed import sections as se
-from gravelbed import synthetic as sy
+from gravelbed.analysis import sections as se
+from gravelbed.analysis import synthetic as sy
 from gravelbed.snapshot import Container
 
 EDGES = np.array([0.125, 0.25, 0.5, 1, 2, 4, 8, 16])

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from gravelbed import predictors as P
 from gravelbed import surrogate as S
+from gravelbed.grains import predictors as P
 from gravelbed.learn import baselines as B
 from gravelbed.workflows.baselines import run_baselines
 

@@ -353,7 +353,7 @@ def test_porosity_does_not_depend_on_absolute_size_with_the_groups_held(tmp_path
             assert scn.materials[0].youngs_modulus == pytest.approx(d.reference.youngs_modulus * d50 / 0.008)
             snap = native.run(scn, tmp_path / f"{d50}-{seed}")
             g = scn.stages[0].gsd
-            from gravelbed.gsd import d_max, d_min
+            from gravelbed.grains.distributions import d_max, d_min
 
             res, _ = measure(snap, d, pt, d_max(g), d_min(g))
             vals.append(res["porosity"])

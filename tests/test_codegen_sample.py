@@ -29,7 +29,7 @@ from gravelbed.cli import app
 from gravelbed.coupling import codegen
 from gravelbed.coupling.codegen import SAMPLE_CODES, SAMPLE_DESCRIPTORS
 from gravelbed.grains.descriptors import scale_free_descriptors
-from gravelbed.grainsize import GrainSizeSample
+from gravelbed.grains.sample import GrainSizeSample
 from gravelbed.learn.campaign_training import shipped_model_path
 from gravelbed.learn.domain import ApplicabilityDomain
 from gravelbed.learn.features import FEATURE_SETS, PROTOCOLS, feature_row, features_from_sample

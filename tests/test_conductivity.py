@@ -7,7 +7,7 @@ import math
 import pytest
 
 from gravelbed.grains import conductivity as C
-from gravelbed.grainsize import GrainSizeSample
+from gravelbed.grains.sample import GrainSizeSample
 
 
 def test_water_viscosity_against_tables():

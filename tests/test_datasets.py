@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed import sections as se
-from gravelbed import synthetic as sy
+from gravelbed.analysis import sections as se
+from gravelbed.analysis import synthetic as sy
 from gravelbed.learn import datasets as ds
 
 BOX = ((0, 0, 0), (0.03, 0.03, 0.025))

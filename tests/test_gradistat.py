@@ -5,8 +5,8 @@ import math
 
 import pytest
 
+from gravelbed.grains.sample import GrainSizeSample
 from gravelbed.grains.statistics import WENTWORTH_CLASSES, folk_1954_group, gradistat
-from gravelbed.grainsize import GrainSizeSample
 
 
 def test_gradistat_reference_sample_ratios_and_texture():

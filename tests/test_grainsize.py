@@ -1,4 +1,4 @@
-"""Grain-size conventions and statistics (gravelbed.grainsize).
+"""Grain-size conventions and statistics (gravelbed.grains.sample).
 
 References used as test oracles:
 * a published worked example: Parker's GSD calculator (G. Parker, 1D Sediment Transport Morphodynamics
@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from scipy.special import ndtri
 
-from gravelbed import grainsize as gs
-from gravelbed.grainsize import GrainSizeSample, GrainSizeWarning
+from gravelbed.grains import sample as gs
+from gravelbed.grains.sample import GrainSizeSample, GrainSizeWarning
 
 PARKER = [(4, 100), (2, 99), (1, 97), (0.5, 83.4), (0.25, 42), (0.125, 10), (0.062, 3.2), (0.031, 2)]
 
@@ -287,7 +287,7 @@ def test_scenario_gsd_round_trip():
     assert np.allclose(g.edges, [0.001, 0.002, 0.004, 0.008]) and np.allclose(g.fractions, s.fractions)
     back = GrainSizeSample.from_gsd(g)
     assert np.allclose(back.edges_mm, s.edges_mm) and np.allclose(back.fractions, s.fractions)
-    from gravelbed.gsd import UniformGSD
+    from gravelbed.grains.distributions import UniformGSD
 
     with pytest.raises(ValueError, match="DiscreteGSD"):
         GrainSizeSample.from_gsd(UniformGSD(d=0.01))

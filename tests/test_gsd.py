@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from pydantic import TypeAdapter, ValidationError
 
-from gravelbed import gsd
-from gravelbed.gsd import GSD, DiscreteGSD, LogNormalGSD, SizesGSD, UniformGSD
+from gravelbed.grains import distributions as gsd
+from gravelbed.grains.distributions import GSD, DiscreteGSD, LogNormalGSD, SizesGSD, UniformGSD
 
 ADAPTER = TypeAdapter(GSD)
 

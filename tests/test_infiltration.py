@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import gsd as G
-from gravelbed.cli import app
-from gravelbed.infiltration import (
+from gravelbed.analysis.infiltration import (
     analyse_snapshot,
     assess_regime,
     assess_scenario,
@@ -18,8 +16,10 @@ from gravelbed.infiltration import (
     gibson_regime,
     percentile_diameter,
 )
+from gravelbed.analysis.synthetic import lattice_packing, layered_bed, make_snapshot
+from gravelbed.cli import app
+from gravelbed.grains import distributions as G
 from gravelbed.snapshot import Container
-from gravelbed.synthetic import lattice_packing, layered_bed, make_snapshot
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 runner = CliRunner()

@@ -1,4 +1,4 @@
-"""Real lab files (gravelbed.samples): header normaliser, pan and total rows, title rows above the table,
+"""Real lab files (gravelbed.io.samples): header normaliser, pan and total rows, title rows above the table,
 several files, broken files; and the messy lab exports in examples/samples/.
 
 Expected fractions come from the masses typed in examples/samples/make_lab_exports.py, not from the reader."""
@@ -13,11 +13,11 @@ from openpyxl import Workbook
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
-from gravelbed.samples import classify_header, read_many, read_samples, read_table, samples_from_frame
+from gravelbed.io.samples import classify_header, read_many, read_samples, read_table, samples_from_frame
 
 EXAMPLES = Path(__file__).parents[1] / "examples" / "samples"
 runner = CliRunner()
-pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.grainsize.GrainSizeWarning")
+pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.grains.sample.GrainSizeWarning")
 
 
 @pytest.mark.parametrize(

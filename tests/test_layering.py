@@ -42,7 +42,7 @@ def _domain_modules() -> list[str]:
 
 def test_the_domain_modules_are_found():
     mods = _domain_modules()
-    names = ["gravelbed.sections", "gravelbed.surrogate", "gravelbed.workflows.reproduce"]
+    names = ["gravelbed.analysis.sections", "gravelbed.surrogate", "gravelbed.workflows.reproduce"]
     names.append("gravelbed.progress")
     for name in names:
         assert name in mods
@@ -110,13 +110,14 @@ def test_portable_model_loads_neither_sklearn_nor_pandas(entry, tmp_path):
 
 
 def test_help_facts_kept_in_the_cli_match_their_owners():
-    from gravelbed import predictors, surrogate
+    from gravelbed import surrogate
     from gravelbed.cli import coupling, learn
     from gravelbed.cli import porosity as cli_porosity
     from gravelbed.cli.porosity import Layout, PercentileFit
     from gravelbed.coupling import PREDICTOR_METHODS, SURROGATE_METHOD
+    from gravelbed.grains import predictors
+    from gravelbed.io.samples import LAYOUTS
     from gravelbed.learn import features
-    from gravelbed.samples import LAYOUTS
     from gravelbed.workflows import sample_porosity as porosity
 
     assert tuple(v.value for v in Layout) == LAYOUTS

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gravelbed import metrics
+from gravelbed.analysis import metrics
 
 X = np.array([0.31, 0.35, 0.29, 0.40, 0.38, 0.33])  # predicted
 Y = np.array([0.30, 0.36, 0.30, 0.41, 0.36, 0.35])  # measured

@@ -14,8 +14,8 @@ import pytest
 from typer.testing import CliRunner
 
 from gravelbed import coupling as MI
-from gravelbed import predictors as P
 from gravelbed.cli import app
+from gravelbed.grains import predictors as P
 
 EDGES = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]
 LAYERS = {  # name: (thickness m, mass fractions), top first

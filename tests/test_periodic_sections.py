@@ -16,10 +16,10 @@ import math
 import numpy as np
 import pytest
 
-from gravelbed import sections
+from gravelbed.analysis import sections
+from gravelbed.analysis.synthetic import lattice_packing
 from gravelbed.engines import peers
 from gravelbed.snapshot import Container, Snapshot, interior_porosity
-from gravelbed.synthetic import lattice_packing
 
 D = 0.01
 A = D  # simple cubic, touching

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gravelbed import plots, sections
-from gravelbed import synthetic as sy
+from gravelbed import plots
+from gravelbed.analysis import sections
+from gravelbed.analysis import synthetic as sy
 
 
 @pytest.fixture(scope="module")

@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
-from gravelbed import predictors as P
 from gravelbed.cli import app
-from gravelbed.samples import read_samples
+from gravelbed.grains import predictors as P
+from gravelbed.io.samples import read_samples
 from gravelbed.workflows.sample_porosity import predict_samples, sample_results
 
 DATA = Path(__file__).parent / "data" / "samples"
@@ -168,7 +168,7 @@ def test_explicit_layout_and_percentile_table(tmp_path):
 
 def test_model_without_interval_and_clipped_prediction_is_flagged():
     """A hand-made one-member model: y = 3·logistic(50·fine) − 1 → 2 at fine = 0.5, clipped below 1."""
-    from gravelbed.grainsize import GrainSizeSample
+    from gravelbed.grains.sample import GrainSizeSample
     from gravelbed.surrogate import PortableModel
 
     doc = {
@@ -244,7 +244,7 @@ def test_console_readable_at_80_columns():
     assert "recommended" in r.output and "Kozeny–Carman" in r.output
 
 
-@pytest.mark.filterwarnings("ignore::gravelbed.grainsize.GrainSizeWarning")
+@pytest.mark.filterwarnings("ignore::gravelbed.grains.sample.GrainSizeWarning")
 def test_top_level_api_returns_dataframes():
     import gravelbed
 

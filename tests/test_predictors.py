@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gravelbed import predictors as P
+from gravelbed.grains import predictors as P
 
 PAPER_EDGES = [0.125, 0.25, 0.5, 1, 2, 4, 8, 16]
 
@@ -117,7 +117,7 @@ def test_predict_empirical_passes_the_declared_statistics():
 
 
 def test_sample_statistics_match_class_fraction_statistics():
-    grainsize = pytest.importorskip("gravelbed.grainsize")
+    grainsize = pytest.importorskip("gravelbed.grains.sample")
     F = np.array([0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.15, 0.1, 0.0])
     edges = [0.0625, *PAPER_EDGES, 64.0]
     sample = grainsize.GrainSizeSample.from_class_fractions(edges, F)

@@ -8,9 +8,9 @@ import shutil
 import numpy as np
 import pytest
 
-from gravelbed.metrics import scores
+from gravelbed.analysis.metrics import scores
+from gravelbed.analysis.sections import read_parquet
 from gravelbed.scenario import Scenario
-from gravelbed.sections import read_parquet
 from gravelbed.snapshot import Snapshot
 from gravelbed.workflows import reproduce as R
 

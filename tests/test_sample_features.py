@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from _synthetic_campaign import lognormal_sample
 
-from gravelbed.grainsize import GrainSizeSample
+from gravelbed.grains.sample import GrainSizeSample
 from gravelbed.learn.features import FEATURE_SETS, features_from_sample
 
 

@@ -1,4 +1,4 @@
-"""Reading users' sample files (gravelbed.samples): layouts, units, autodetection and its errors.
+"""Reading users' sample files (gravelbed.io.samples): layouts, units, autodetection and its errors.
 
 Expected fractions are computed here by hand from the numbers typed in the example files
 (tests/data/samples/*.csv), not by the reader."""
@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed.grainsize import GrainSizeWarning
-from gravelbed.samples import read_samples, samples_from_frame
+from gravelbed.grains.sample import GrainSizeWarning
+from gravelbed.io.samples import read_samples, samples_from_frame
 
 DATA = Path(__file__).parent / "data" / "samples"
 APERTURES = [63, 31.5, 16, 8, 4, 2, 1, 0.5, 0.25, 0.125, 0.063]

@@ -208,7 +208,7 @@ def test_mix_losing_a_component_is_refused_with_the_numbers():
 
 
 def test_huge_mass_is_refused_before_sampling(monkeypatch):
-    import gravelbed.gsd as g
+    import gravelbed.grains.distributions as g
 
     def boom(*a, **k):  # sampling must not even start
         raise AssertionError("sampled")

@@ -1,5 +1,5 @@
-"""Cross-section porosity and grain-size profiles (gravelbed.sections): exact lattice values, cylinder A_t,
-half-open cut interval, slab volumes, Delesse on random packings, dump independence, bad input.
+"""Cross-section porosity and grain-size profiles (gravelbed.analysis.sections): exact lattice values,
+cylinder A_t, half-open cut interval, slab volumes, Delesse on random packings, dump independence, bad input.
 
 Quadrature tolerance used below (mean over planes vs volume): for one sphere the planar solid area
 f(u) = pi (r^2 - u^2)+ has |f''| = 2 pi on its support and a kink of 2 pi r at each end. The midpoint rule
@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed import sections as se
-from gravelbed import synthetic as sy
+from gravelbed.analysis import sections as se
+from gravelbed.analysis import synthetic as sy
 from gravelbed.snapshot import Container, Snapshot, SnapshotError, read_lammps_dump, write_lammps_dump
 
 D = 0.01

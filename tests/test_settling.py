@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from gravelbed import _dem
-from gravelbed.infiltration import ferguson_church_velocity, schiller_naumann_velocity
+from gravelbed.analysis.infiltration import ferguson_church_velocity, schiller_naumann_velocity
 from gravelbed.scenario import rayleigh_time
 
 RHO_S, RHO_F, MU, G = 2350.0, 1000.0, 1.0e-3, 9.81

@@ -25,7 +25,7 @@ from typer.testing import CliRunner
 
 import gravelbed
 from gravelbed.cli import app
-from gravelbed.grainsize import GrainSizeSample
+from gravelbed.grains.sample import GrainSizeSample
 from gravelbed.surrogate import HELD_OUT_GSDS, load_shipped_model, model_scope, shipped_model_path
 from gravelbed.workflows.sample_porosity import SHIPPED, predict_samples, sample_results
 
@@ -92,7 +92,8 @@ def test_domain_flag_has_its_mark_in_the_console_legend(tmp_path):
     assert r.exit_code == 0 and "D: surrogate outside its training domain" in r.output, r.output
 
 
-@pytest.mark.filterwarnings("ignore::gravelbed.grainsize.GrainSizeWarning")  # the wide log-normal's misfit
+# the wide log-normal's misfit
+@pytest.mark.filterwarnings("ignore::gravelbed.grains.sample.GrainSizeWarning")
 @pytest.mark.parametrize(
     "sample, options",
     [(NARROW, {"friction": 5.0}), (WIDE, {})],
@@ -296,7 +297,7 @@ def test_the_shipped_model_predicts_a_sample_without_sklearn_or_pandas():
     code = (
         "import json, sys\n"
         "import gravelbed\n"
-        "from gravelbed.grainsize import GrainSizeSample\n"
+        "from gravelbed.grains.sample import GrainSizeSample\n"
         "s = GrainSizeSample.from_sieve([8, 4, 2, 1], [0, 30, 50, 20], pan=0.0)\n"
         "p = gravelbed.predict_porosity(None, s)\n"
         "heavy = sorted(m for m in ('sklearn', 'pandas') if m in sys.modules)\n"

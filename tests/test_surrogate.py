@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gravelbed import surrogate as S
-from gravelbed.metrics import coverage, rmse
+from gravelbed.analysis.metrics import coverage, rmse
 
 pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.surrogate.OutOfTrainingRangeWarning")
 

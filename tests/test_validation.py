@@ -15,10 +15,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from gravelbed import metrics
+from gravelbed.analysis import metrics
+from gravelbed.analysis.synthetic import binary_packing, lattice_packing, layered_bed
 from gravelbed.engines import native
 from gravelbed.scenario import load_scenario
-from gravelbed.synthetic import binary_packing, lattice_packing, layered_bed
 from gravelbed.workflows.validation import report as V
 from gravelbed.workflows.validation.mcgeary import mcgeary_fractions, mcgeary_scenario
 

@@ -24,8 +24,8 @@ _LAZY = {
     "porosity_from_files": "gravelbed.workflows.sample_porosity",
     "porosity_table": "gravelbed.workflows.sample_porosity",
     "predict_samples": "gravelbed.workflows.sample_porosity",
-    "read_samples": "gravelbed.samples",
-    "GrainSizeSample": "gravelbed.grainsize",
+    "read_samples": "gravelbed.io.samples",
+    "GrainSizeSample": "gravelbed.grains.sample",
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -53,8 +53,8 @@ from pydantic import (
     model_validator,
 )
 
-from . import gsd as _gsd
-from .gsd import GSD
+from .grains import distributions as _gsd
+from .grains.distributions import GSD
 
 __all__ = [
     "Scenario",

@@ -678,7 +678,7 @@ def write_vtk(snap: Snapshot, path: str | os.PathLike) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# quick bed measures (the full cross-section analysis lives in gravelbed.sections)
+# quick bed measures (the full cross-section analysis lives in gravelbed.analysis.sections)
 
 
 def bed_top(snap: Snapshot) -> float:

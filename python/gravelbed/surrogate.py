@@ -688,7 +688,7 @@ def check_factors(friction: float | None = None, protocol: str | None = None) ->
 
 
 def _is_sample(x) -> bool:
-    from .grainsize import GrainSizeSample
+    from .grains.sample import GrainSizeSample
 
     return isinstance(x, GrainSizeSample)
 
@@ -1291,7 +1291,7 @@ def cv_hidden_sizes(
     """K-fold cross-validated test RMSE per hidden size (single networks, no calibration).
     Folds are whole groups (packings) when ``groups`` has ≥ n_splits distinct values.
     Returns a list of {"hidden", "rmse_mean", "rmse_std", "rmse_folds"}."""
-    from gravelbed.metrics import rmse
+    from .analysis.metrics import rmse
 
     Xa = X.to_numpy(dtype=np.float64) if hasattr(X, "columns") else np.asarray(X, dtype=np.float64)
     names = [str(c) for c in X.columns] if hasattr(X, "columns") else None
@@ -1328,7 +1328,7 @@ def cv_hidden_sizes(
 
 def evaluate_model(model, df, meta: dict | None = None, rows=None) -> dict[str, Any]:
     """Scores (R, RMSE, MAE, n) and interval coverage of a model on dataset rows."""
-    from gravelbed.metrics import coverage, scores
+    from .analysis.metrics import coverage, scores
 
     if isinstance(model, (str, os.PathLike)):
         model = load_model(model)

@@ -31,7 +31,7 @@ def regime_cmd(
     """Infiltration regime of a gravel/fines pair (Gibson et al. 2010 D15/d85 thresholds)."""
 
     def go():
-        from ..infiltration import _lognormal_mm, assess_regime, assess_scenario
+        from ..analysis.infiltration import _lognormal_mm, assess_regime, assess_scenario
 
         if scenario is not None:
             if gravel is not None or fines is not None:
@@ -77,7 +77,7 @@ def profile_cmd(
     def go():
         import pandas as pd
 
-        from ..infiltration import InfiltrationProfile, analyse_snapshot, profile_figure
+        from ..analysis.infiltration import InfiltrationProfile, analyse_snapshot, profile_figure
         from ..io.atomic import atomic_write_text
         from ..snapshot import Snapshot
 

@@ -16,8 +16,8 @@ from .porosity import FRICTION_HELP, MODEL_HELP, PROTOCOL_HELP, Layout
 #: gravelbed.surrogate.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
 
-#: default of ``baselines --cpm-k``: gravelbed.predictors.CPM_K_POURED (not imported here: numpy); a test
-#: in tests/test_layering.py keeps the two equal
+#: default of ``baselines --cpm-k``: gravelbed.grains.predictors.CPM_K_POURED (not imported here: numpy);
+#: a test in tests/test_layering.py keeps the two equal
 CPM_K_POURED = 4.1
 
 
@@ -377,11 +377,11 @@ def _predict_sample(m, model, sample, percentiles, layout, friction, protocol, f
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if sample is not None:
-            from ..samples import read_many
+            from ..io.samples import read_many
 
             samples = read_many([sample], layout)
         else:
-            from ..grainsize import GrainSizeSample
+            from ..grains.sample import GrainSizeSample
 
             samples = [GrainSizeSample.from_percentiles(parse_percentiles(percentiles), name="percentiles")]
     m, rows = surrogate_rows(samples, m, friction=friction, protocol=protocol, level=level)

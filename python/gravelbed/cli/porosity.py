@@ -14,8 +14,8 @@ from ._app import app, guard, out_console
 
 
 class Layout(StrEnum):
-    """File layouts of ``gravelbed porosity --layout``: gravelbed.samples.LAYOUTS (not imported here: numpy;
-    tests/test_layering.py keeps the two equal)."""
+    """File layouts of ``gravelbed porosity --layout``: gravelbed.io.samples.LAYOUTS (not imported here:
+    numpy; tests/test_layering.py keeps the two equal)."""
 
     auto = "auto"
     sieve = "sieve"
@@ -254,8 +254,8 @@ def porosity_cmd(
     training-domain flag), a recommended value with its basis, flags, and the hydraulic conductivity."""
 
     def go():
-        from ..predictors import FRINGS_P_READINGS_MM
-        from ..samples import expand_paths
+        from ..grains.predictors import FRINGS_P_READINGS_MM
+        from ..io.samples import expand_paths
         from ..workflows.sample_porosity import check_output, read_and_predict, write_results
 
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM

@@ -62,7 +62,7 @@ def report_cmd(
     """One self-contained HTML page: curves, statistics, porosity with spread and flags, conductivity."""
 
     def go():
-        from ..samples import expand_paths
+        from ..io.samples import expand_paths
         from ..workflows.report import build_report, write_report
         from ..workflows.sample_porosity import read_and_predict
 

@@ -37,7 +37,7 @@ def sections_cmd(
     """Porosity and grain-size fractions of cross-sections (paper eqs. 5-10), one row per plane."""
     import numpy as np
 
-    from ..sections import load_snapshot, profile, write_profile
+    from ..analysis.sections import load_snapshot, profile, write_profile
 
     try:
         edges = [float(v) for v in class_edges.split(",") if v.strip()]
@@ -88,7 +88,7 @@ def dataset_cmd(
 
     Several packings per regime (``--bridging A --bridging B``) go into the same tables, each row with the
     run_id of its packing, so that ``gravelbed train --split packing`` can hold whole packings out."""
-    from .. import sections
+    from ..analysis import sections
     from ..learn.datasets import build_datasets
 
     try:

@@ -5,10 +5,10 @@ A layered bed is top layer first; per layer a name, a thickness and the mass fra
 classes (:func:`read_layers` reads it from a file, :func:`layered_bed` from values). Its porosity per layer
 (:func:`layer_porosity`) comes from a porosity method: by default ``surrogate``, the shipped sample-level
 surrogate of :mod:`gravelbed.surrogate`, fed each layer's grain size distribution; or an empirical
-predictor or packing model of :mod:`gravelbed.predictors` (:data:`PREDICTOR_METHODS`), or a surrogate
+predictor or packing model of :mod:`gravelbed.grains.predictors` (:data:`PREDICTOR_METHODS`), or a surrogate
 model file of either kind.
 
-The empirical porosity methods are those of :data:`gravelbed.predictors.PREDICTOR_INPUTS`, fed the
+The empirical porosity methods are those of :data:`gravelbed.grains.predictors.PREDICTOR_INPUTS`, fed the
 statistics each declares (``sample_statistics``); the packing models take the class fractions. A
 sample-level surrogate (``surrogate``, or a model file with ``kind: "sample"``) reads each layer's
 scale-free descriptors with the packing factors ``friction`` and ``protocol``; the result carries, per
@@ -47,8 +47,8 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .. import predictors as P
-from ..grainsize import FRACTION_SUM_TOL, GrainSizeSample
+from ..grains import predictors as P
+from ..grains.sample import FRACTION_SUM_TOL, GrainSizeSample
 
 __all__ = [
     "PREDICTOR_METHODS",
@@ -287,7 +287,7 @@ def read_layers(path: str | os.PathLike, density: float | None = None) -> Layere
 
 def _empirical(key: str) -> Callable[[GrainSizeSample], tuple[float, bool]]:
     """(porosity, inside the working validity range) of a sample by the predictor ``key`` of
-    :data:`gravelbed.predictors.PREDICTOR_INPUTS`, fed exactly the statistics that entry declares."""
+    :data:`gravelbed.grains.predictors.PREDICTOR_INPUTS`, fed exactly the statistics that entry declares."""
     params = P.PREDICTOR_INPUTS[key]["parameters"]  # e.g. Frings' reference size p_size_mm
 
     def fun(s: GrainSizeSample) -> tuple[float, bool]:

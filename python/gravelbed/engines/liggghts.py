@@ -90,7 +90,7 @@ def _stl_box(lo, hi, open_top: bool, periodic: tuple[bool, bool, bool] = (False,
 
 
 def _min_radius(scenario) -> float:
-    from .. import gsd as _gsd
+    from ..grains import distributions as _gsd
     from ..scenario import InsertStage
 
     return 0.5 * min(_gsd.d_min(st.gsd) for st in scenario.stages if isinstance(st, InsertStage))

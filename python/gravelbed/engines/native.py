@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .. import gsd as _gsd
+from ..grains import distributions as _gsd
 from ..io.atomic import atomic_path, stale_temporaries
 from ..io.lock import output_lock
 from ..io.vtu import VtuSeries, VtuSeriesError

@@ -148,7 +148,7 @@ def _flags(method: str, stats: dict[str, float]) -> list[str]:
 def conductivity(
     sample, porosity: float, temperature_c: float = 20.0, shape_factor: float = 6.0
 ) -> list[dict[str, Any]]:
-    """Every estimate for one :class:`gravelbed.grainsize.GrainSizeSample` at the given porosity: rows
+    """Every estimate for one :class:`gravelbed.grains.sample.GrainSizeSample` at the given porosity: rows
     {"method", "K_m_per_s", "valid", "flags", "inputs", "source"}."""
     n = _check_porosity(porosity)
     nu = water_kinematic_viscosity(temperature_c)

@@ -10,7 +10,7 @@ classes below the first and above the last edge).
 
 The same function reads the packed grains (1/16-φ classes, `workflows.campaign.packing`) and a user's
 sieve analysis (its own classes, percentiles interpolated log-linearly by
-:class:`gravelbed.grainsize.GrainSizeSample`), so a model trained on one is fed the other consistently.
+:class:`gravelbed.grains.sample.GrainSizeSample`), so a model trained on one is fed the other consistently.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ def psi_fraction_names() -> list[str]:
 
 
 def scale_free_descriptors(sample: Any) -> dict[str, float]:
-    """Descriptors of a :class:`~gravelbed.grainsize.GrainSizeSample` that do not depend on its absolute
+    """Descriptors of a :class:`~gravelbed.grains.sample.GrainSizeSample` that do not depend on its absolute
     size: ``d10_rel``, ``d16_rel``, ``d84_rel``, ``d90_rel`` (D_p / D50), ``sigma_g`` (geometric moments),
     ``fw_sorting_phi``, ``fw_skewness``, ``fw_sigma_g`` (Folk & Ward), ``cu``, ``cc``, ``fines_lt_d50_10``
     (mass fraction finer than D50/10) and the ½-φ fractions of :func:`psi_fraction_names`."""

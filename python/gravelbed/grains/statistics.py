@@ -1,6 +1,6 @@
-"""GRADISTAT-level statistics of one sample (Blott & Pye 2001), on top of :mod:`gravelbed.grainsize`.
+"""GRADISTAT-level statistics of one sample (Blott & Pye 2001), on top of :mod:`gravelbed.grains.sample`.
 
-:func:`gradistat` returns, for a :class:`gravelbed.grainsize.GrainSizeSample`:
+:func:`gradistat` returns, for a :class:`gravelbed.grains.sample.GrainSizeSample`:
 
 * φ percentiles φ5 … φ95 (φx: the φ value with x % of the mass coarser, i.e. φ of D(100 − x)) and the
   D5 … D95 in mm;
@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from gravelbed.grainsize import phi_from_mm
+from .sample import phi_from_mm
 
 __all__ = ["TRACE_PERCENT", "WENTWORTH_CLASSES", "gradistat", "folk_1954_group", "modes"]
 

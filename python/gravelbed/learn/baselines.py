@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import predictors as P
-from ..metrics import scores
+from ..analysis.metrics import scores
+from ..grains import predictors as P
 from ..surrogate import (
     PAPER_CLASS_EDGES_MM,
     OutOfTrainingRangeWarning,

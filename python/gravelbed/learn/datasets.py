@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import sections
+from ..analysis import sections
 from ..io.atomic import atomic_write_text
 
 __all__ = [

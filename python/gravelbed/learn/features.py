@@ -102,7 +102,7 @@ def feature_row(
 def features_from_sample(
     sample: Any, friction: float = DEFAULT_FRICTION, protocol: str = DEFAULT_PROTOCOL
 ) -> dict[str, float]:
-    """Model inputs of a :class:`~gravelbed.grainsize.GrainSizeSample` (any absolute size)."""
+    """Model inputs of a :class:`~gravelbed.grains.sample.GrainSizeSample` (any absolute size)."""
     return feature_row(scale_free_descriptors(sample), friction, protocol)
 
 

@@ -14,7 +14,7 @@ matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..metrics import scores  # noqa: E402
+from ..analysis.metrics import scores  # noqa: E402
 
 __all__ = ["plot_parity", "parity_plot", "parity_axes"]
 

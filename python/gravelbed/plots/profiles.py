@@ -219,7 +219,7 @@ def plot_classify_by(
     Left: class area fractions pooled over all z-planes, both ways. Right: fine fraction (d < fines_mm)
     against z, both ways. Returns the figure.
     """
-    from .. import sections
+    from ..analysis import sections
 
     prof = sections.profile(
         snapshot, "z", planes=planes, classify_by="both", class_edges_mm=class_edges_mm, fines_mm=fines_mm
@@ -258,7 +258,7 @@ def plot_classify_by(
 
 def classify_by_docs_figure(out="docs/figures/classify_by.png", seed: int = 0) -> list[Path]:
     """Regenerate the figure of docs/sections.md: a synthetic binary RSA packing (6 mm + 1.5 mm grains)."""
-    from .. import synthetic
+    from ..analysis import synthetic
 
     box = ((0, 0, 0), (0.04, 0.04, 0.03))
     snap = synthetic.binary_packing(0.006, 0.0015, n_coarse=150, n_fine=1500, box=box, seed=seed)
@@ -319,7 +319,7 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
 
 def read_table(path: Path) -> pd.DataFrame:
     """A profile or dataset table (.parquet or .csv) for the figures; ValueError naming the file if not."""
-    from .. import sections
+    from ..analysis import sections
 
     if not path.exists():
         raise ValueError(f"profile: {path} does not exist")

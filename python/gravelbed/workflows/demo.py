@@ -60,11 +60,11 @@ checkpoint_interval = 30.0
 
 def measure_porosity(snap, margin: float) -> float:
     """Interior porosity ``margin`` from the side walls, the floor and the bed surface: the exact
-    :func:`gravelbed.sections.bulk_porosity` when that module is present, else the simpler
+    :func:`gravelbed.analysis.slabs.bulk_porosity` when that module is present, else the simpler
     :func:`gravelbed.snapshot.interior_porosity` (top of the highest grain as the surface). Raises
     ValueError when the bed is too small for that margin."""
     try:
-        from ..sections import bulk_porosity
+        from ..analysis.sections import bulk_porosity
     except ImportError:
         bulk_porosity = None
     if bulk_porosity is not None:

@@ -394,7 +394,7 @@ def _n_grains(path: Path) -> int:
 
 
 def _sections_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
-    from .. import sections
+    from ..analysis import sections
     from ..learn.datasets import C1_EDGES_MM, C2_EDGE_MM
     from ..snapshot import Snapshot
 
@@ -475,7 +475,8 @@ def _datasets_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
 
 
 def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
-    from .. import sections, surrogate
+    from .. import surrogate
+    from ..analysis import sections
 
     outputs = ["model.json", "report.json", "predictions.parquet"]
 
@@ -568,8 +569,8 @@ def _baseline_rows(datasets_dir: Path, fnn: dict[int, StageResult]) -> list[dict
 def _nearest_plane(path: Path) -> dict[str, Any]:
     """Scores of copying the porosity of the nearest training plane to each test plane (no grain sizes):
     what a random split of planes gives away to a model that only memorises."""
+    from ..analysis.metrics import scores
     from ..learn.datasets import load_dataset
-    from ..metrics import scores
 
     df, _ = load_dataset(path)
     tr, te = df[df["split"] == "train"], df[df["split"] == "test"]
@@ -654,7 +655,7 @@ def _fig_fnn(preds: dict[int, pd.DataFrame], pairs, axis: str, title: str, path:
     """Figs 11/12: per regime, DEM and FNN porosity along the axis, then one test-set scatter per dataset."""
     import matplotlib.pyplot as plt
 
-    from ..metrics import scores
+    from ..analysis.metrics import scores
 
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 4)
@@ -707,7 +708,7 @@ def _report_stage(
     fnn: dict[int, StageResult],
     st: ReproduceSettings,
 ) -> StageResult:
-    from .. import sections
+    from ..analysis import sections
     from ..learn.datasets import DATASETS, load_dataset
 
     outdir = pipe.outdir

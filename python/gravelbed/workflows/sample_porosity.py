@@ -1,7 +1,7 @@
 """Porosity of a user's grain-size samples: ``gravelbed porosity SAMPLES.csv|xlsx -o out.csv``.
 
-For every sample (read by :mod:`gravelbed.samples`): each empirical predictor of
-:mod:`gravelbed.predictors`, fed exactly the statistics its entry in ``predictors.PREDICTOR_INPUTS``
+For every sample (read by :mod:`gravelbed.io.samples`): each empirical predictor of
+:mod:`gravelbed.grains.predictors`, fed exactly the statistics its entry in ``predictors.PREDICTOR_INPUTS``
 declares (computed by ``predictors.sample_statistics``: D50 in mm, σφ by moments over the class φ
 mid-points, σg = 2^σφ, the fraction finer than each size of ``frings_p_mm``), the linear (LPM) and
 compressible (CPM) packing models on the sample's own classes (log mid-point diameters, monosized porosity
@@ -51,8 +51,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import predictors as P
-from ..grainsize import GrainSizeSample
+from ..grains import predictors as P
+from ..grains.sample import GrainSizeSample
 from ..io.atomic import atomic_write, atomic_write_text
 
 __all__ = [
@@ -924,7 +924,7 @@ def read_and_predict(
 ) -> tuple[list[GrainSizeSample], list[dict[str, Any]], list[str]]:
     """Read the sample files (globs expanded) and predict: (samples, records of :func:`sample_results`,
     the reader's notes as text). Everything is read and checked before anything is written."""
-    from ..samples import read_many
+    from ..io.samples import read_many
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -1004,9 +1004,9 @@ def porosity_from_percentiles(
 
 def porosity_from_files(*paths, model=SHIPPED, layout: str = "auto", sheet=None, **options) -> Any:
     """Porosity by every method for every sample in CSV/XLSX files (globs allowed; see
-    :mod:`gravelbed.samples`); a DataFrame as :func:`predict_samples` (default: the formulas and the
+    :mod:`gravelbed.io.samples`); a DataFrame as :func:`predict_samples` (default: the formulas and the
     shipped surrogate), with the ``file`` column."""
-    from ..samples import read_many
+    from ..io.samples import read_many
 
     read_keys = ("header_row", "skip_rows", "percentile_method")
     read = {k: options.pop(k) for k in read_keys if k in options}

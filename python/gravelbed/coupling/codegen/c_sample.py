@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...grains.descriptors import PSI_EDGES
-from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
+from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
 from ...surrogate import _PORE_EPS, PortableModel
 from .emit import _c, _c_array, c_header, c_source_head, tie_pair

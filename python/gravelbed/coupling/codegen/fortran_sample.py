@@ -4,7 +4,7 @@ A per-plane model reads class fractions in its own classes (:mod:`gravelbed.code
 reads scale-free descriptors of the whole grain size distribution (:mod:`gravelbed.learn.features`). So the
 generated module takes the sediment classes of the host model as they are — ``nclass`` classes, their
 ``nclass + 1`` edges in mm and their mass fractions — and computes the descriptors itself, exactly as
-:class:`gravelbed.grainsize.GrainSizeSample` does for ``GrainSizeSample.from_class_fractions(edges,
+:class:`gravelbed.grains.sample.GrainSizeSample` does for ``GrainSizeSample.from_class_fractions(edges,
 fractions)`` (percentiles log-linear between class edges, ``np.interp`` of the % finer curve in log D for
 the fraction finer than a size and the ½-φ class fractions), then evaluates the ensemble and the
 applicability domain as :meth:`PortableModel.predict_details <gravelbed.surrogate.PortableModel.
@@ -41,7 +41,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...grains.descriptors import PSI_EDGES
-from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
+from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
 from ...surrogate import _PORE_EPS, PortableModel
 from .emit import FORTRAN_MODULE_END, _f, _f_array, fortran_module_head, fortran_nan_return

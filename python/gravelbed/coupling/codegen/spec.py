@@ -17,7 +17,7 @@ import numpy as np
 
 from ... import surrogate as _surrogate  # default_location: looked up at call time, its one home
 from ...grains.descriptors import PSI_EDGES
-from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
+from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...io.hashing import file_sha256
 from ...learn.features import DEFAULT_FRICTION, FACTORS, FEATURE_SETS, PSI_FRACTION_FEATURES
 from ...learn.schema import IDENTIFIER

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ...grainsize import GrainSizeSample
+from ...grains.sample import GrainSizeSample
 from ..layers import LayeredBed, LayerPorosity
 from ._common import ModelFiles, Writer, fmt, header_lines
 
@@ -46,7 +46,7 @@ HECRAS_SNAP = 0.015  # a class edge within 1.5 % of a HEC-RAS edge is that edge 
 def _hecras_fractions(sample: GrainSizeSample) -> tuple[np.ndarray, bool]:
     """The sample's mass fractions in HEC-RAS's 20 classes, and whether that needed interpolation (an
     edge of the sample that is not a HEC-RAS edge: its class is split log-linearly, as everywhere in
-    gravelbed.grainsize)."""
+    gravelbed.grains.sample)."""
     he = np.asarray(HECRAS_EDGES_MM)
     e = np.asarray(sample.edges_mm, dtype=float)
     if e[0] < he[0] * (1 - HECRAS_SNAP) or e[-1] > he[-1] * (1 + HECRAS_SNAP):

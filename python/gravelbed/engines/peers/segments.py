@@ -36,7 +36,7 @@ class SegmentedRun:
     extra_args: list[str] = []
 
     def __init__(self, scenario, outdir: Path, mpi: int, binary: str, tp: ThermoProgress):
-        from ... import gsd as _gsd
+        from ...grains import distributions as _gsd
         from ...scenario import InsertStage, VibrateStage
 
         self.scn, self.out, self.mpi, self.binary, self.tp = scenario, outdir, mpi, binary, tp

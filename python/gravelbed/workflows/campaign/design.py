@@ -15,7 +15,7 @@ own parameters plus friction and protocol):
 * ``fuller`` — Fuller/Talbot curves, mass fraction finer P(d) = (d/D_max)^n with ``exponent`` n, between
   D_max and D_min = D_max / ``size_range``;
 * ``natural`` — a sieve curve from a table (``tables``; paths relative to the design file, read by
-  :func:`gravelbed.samples.read_samples`), stretched in log size about its D50 by ``stretch`` and cut
+  :func:`gravelbed.io.samples.read_samples`), stretched in log size about its D50 by ``stretch`` and cut
   below ``d_min_ratio`` · D50 and above ``d_max_ratio`` · D50.
 
 Every family also draws its nominal field D50 in mm (``nominal_d50_mm``, log-uniform): it does not change
@@ -300,7 +300,7 @@ def design_from_text(text: str, source: str | None = None, base: Path | None = N
 def _read_curves(f: NaturalFamily, base: Path) -> list:
     import warnings
 
-    from ...samples import read_samples
+    from ...io.samples import read_samples
 
     out = []
     for t in f.tables:

@@ -33,9 +33,9 @@ import numpy as np
 import pandas as pd
 
 from ...grains.descriptors import PSI_EDGES, scale_free_descriptors
-from ...gsd import d_max as gsd_d_max
-from ...gsd import d_min as gsd_d_min
-from ...gsd import mean_grain_volume
+from ...grains.distributions import d_max as gsd_d_max
+from ...grains.distributions import d_min as gsd_d_min
+from ...grains.distributions import mean_grain_volume
 from ...io.atomic import atomic_write, atomic_write_text
 from .design import Design, Point
 from .shapes import design_sample, point_gsd
@@ -156,7 +156,7 @@ def build_scenario(
 
 def estimate_grains(scenario) -> int:
     """Expected grain count of the fill: bed volume · (1 − 0.4) / mean grain volume (the engine samples
-    exactly this solid volume, see :func:`gravelbed.gsd.sample_bed_height`)."""
+    exactly this solid volume, see :func:`gravelbed.grains.distributions.sample_bed_height`)."""
     st = scenario.stages[0]
     area = scenario.container.cross_section_area()
     return int(round(st.bed_height * area * (1 - st.assumed_porosity) / mean_grain_volume(st.gsd)))
@@ -168,7 +168,7 @@ def estimate_grains(scenario) -> int:
 
 def _sample_of_grains(d_m: np.ndarray):
     """The packed grains as a mass-weighted sample (mm) in 1/16-φ classes."""
-    from ...grainsize import GrainSizeSample
+    from ...grains.sample import GrainSizeSample
 
     d = 1000.0 * np.asarray(d_m, dtype=float)
     lo, hi = float(d.min()), float(d.max())
@@ -227,7 +227,7 @@ def coordination(pos: np.ndarray, rad: np.ndarray, inside: np.ndarray, tol: floa
 def measure(snapshot, design: Design, point: dict, d_max: float, d_min: float) -> tuple[dict, pd.DataFrame]:
     """Bulk interior porosity, slab spread, coordination and GSD descriptors of a packed bed, and its
     interior depth profile (slabs ½ D50 thick from the floor to the surface, wall zone excluded)."""
-    from ...sections import bulk_porosity, slab_profile
+    from ...analysis.sections import bulk_porosity, slab_profile
 
     box = design.box
     d50 = design.reference.d50
@@ -508,7 +508,7 @@ def _json_default(o):
 
 
 def _write_profile(folder: Path, prof: pd.DataFrame, task: PackingTask) -> None:
-    from ...sections import write_parquet
+    from ...analysis.sections import write_parquet
 
     prof = prof.copy()
     prof.insert(0, "packing_id", task.packing_id)

@@ -1,8 +1,8 @@
 """GSD shapes of the campaign families, in units of D50 (mass median = 1), and their absolute versions.
 
-Each family's parameters give a :mod:`gravelbed.gsd` distribution whose mass median is 1; :func:`point_gsd`
-scales it to an absolute D50 in metres. The shapes are what the engine samples; the descriptors in the
-campaign table are measured on the packed grains, not on these shapes.
+Each family's parameters give a :mod:`gravelbed.grains.distributions` distribution whose mass median is 1;
+:func:`point_gsd` scales it to an absolute D50 in metres. The shapes are what the engine samples; the
+descriptors in the campaign table are measured on the packed grains, not on these shapes.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from ...grainsize import GrainSizeSample
-from ...gsd import DiscreteGSD, LogNormalGSD
+from ...grains.distributions import DiscreteGSD, LogNormalGSD
+from ...grains.sample import GrainSizeSample
 
 __all__ = ["relative_gsd", "point_gsd", "natural_shape", "design_sample"]
 

@@ -26,8 +26,8 @@ Measured quantity per case (justified in docs/validation.md):
 * Gibson: fine fraction (volume = mass, one density) of 10 equal horizontal slabs from the floor to the
   bed surface (Bui et al. reduced their profiles to 10 points); fines = grains finer than 2 mm.
 
-Scores: R, RMSE, MAE (eqs. 24-26, :mod:`gravelbed.metrics`) of simulated (x) vs measured (y), next to the
-paper's own values. Runs are reused when a ``snapshot.h5`` under the output's ``runs/`` folder or a
+Scores: R, RMSE, MAE (eqs. 24-26, :mod:`gravelbed.analysis.metrics`) of simulated (x) vs measured (y), next
+to the paper's own values. Runs are reused when a ``snapshot.h5`` under the output's ``runs/`` folder or a
 ``--runs`` folder was written by a scenario with the same fingerprint
 (:meth:`gravelbed.scenario.Scenario.fingerprint`); otherwise the scenario is run natively.
 """
@@ -45,8 +45,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ...analysis.metrics import scores
 from ...io.atomic import atomic_write, atomic_write_text
-from ...metrics import scores
 from .._examples import examples_dir
 
 __all__ = [
@@ -305,7 +305,7 @@ def _provenance_md(ref: Reference) -> str:
 
 
 def _mcgeary_measures(snap, d_coarse: float) -> dict[str, float]:
-    from ...sections import bulk_porosity
+    from ...analysis.sections import bulk_porosity
 
     interior = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=d_coarse)
     to_surface = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=0.0)
@@ -485,8 +485,8 @@ def validate_navaratnam(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Case-2: run (or reuse) the small flume window; bulk porosity against Run 1, profile reported."""
+    from ...analysis.sections import bulk_porosity, slab_profile
     from ...scenario import load_scenario
-    from ...sections import bulk_porosity, slab_profile
 
     ref = load_reference("navaratnam", reference_directory)
     table = ref.require_table()
@@ -565,7 +565,7 @@ def validate_navaratnam(
 
 
 def _gibson_profile(snap, slabs: int = 10) -> pd.DataFrame:
-    from ...sections import slab_profile
+    from ...analysis.sections import slab_profile
 
     prof = slab_profile(snap, slabs=slabs, fines_mm=FINES_MM)
     z_s = prof.attrs["gravelbed"]["geometry"]["z_surface"]

@@ -1,4 +1,5 @@
-"""Read users' grain-size samples from CSV or XLSX files into :class:`gravelbed.grainsize.GrainSizeSample`.
+"""Read users' grain-size samples from CSV or XLSX files into
+:class:`gravelbed.grains.sample.GrainSizeSample`.
 
 Layouts (``layout=`` / ``gravelbed porosity --layout``; ``auto`` detects them from the column names):
 
@@ -50,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gravelbed.grainsize import FRACTION_SUM_TOL, GrainSizeSample, GrainSizeWarning
+from ..grains.sample import FRACTION_SUM_TOL, GrainSizeSample, GrainSizeWarning
 
 __all__ = [
     "LAYOUTS",

@@ -16,13 +16,14 @@ Regime criteria (published thresholds; diameters by mass, D for the gravel, d fo
 
 For a log-normal GSD the characteristic diameters are computed exactly (inverse normal CDF of the truncated
 mass distribution; see :func:`percentile_diameter`), for the other kinds from the grain list that
-:mod:`gravelbed.gsd` samples, through :func:`gravelbed.gsd.characteristic_diameter`.
+:mod:`gravelbed.grains.distributions` samples, through
+:func:`gravelbed.grains.distributions.characteristic_diameter`.
 
 Profile analysis: :func:`analyse_snapshot` splits grains into gravel and fines at ``fines_mm`` (2 mm, the
 sand/gravel boundary the paper's Data-classification-2 uses), finds the gravel surface z_s from the gravel
-skeleton alone (:func:`gravelbed.sections.bed_surface`, so a fines cake does not move it), computes the
-fine-fraction profile in exact slabs (:func:`gravelbed.sections.slab_profile`) and classifies the bed with the
-**clogging index**
+skeleton alone (:func:`gravelbed.analysis.sections.bed_surface`, so a fines cake does not move it),
+computes the fine-fraction profile in exact slabs (:func:`gravelbed.analysis.slabs.slab_profile`) and
+classifies the bed with the **clogging index**
 
     I = (m_top − m_bottom) / (m_top + m_bottom),
 
@@ -45,7 +46,7 @@ import numpy as np
 import pandas as pd
 from scipy.special import ndtr, ndtri
 
-from . import gsd as _gsd
+from ..grains import distributions as _gsd
 from . import sections as _sections
 
 __all__ = [
@@ -143,7 +144,7 @@ def percentile_diameter(gsd, percent: float) -> float:
     and median d_m (basis "mass") or d_n·exp(3 ln²σ_g) (basis "count", Hatch–Choate), and truncating one
     truncates the other at the same diameters, so D_p = exp(μ + s Φ⁻¹(Φ(a) + p (Φ(b) − Φ(a)))) with
     a, b the truncation limits in standard units — exact. Uniform: d. Others: from 200 000 grains sampled
-    with a fixed seed (:func:`gravelbed.gsd.characteristic_diameter`, mass basis).
+    with a fixed seed (:func:`gravelbed.grains.distributions.characteristic_diameter`, mass basis).
     """
     if not (0.0 < percent < 100.0):
         raise ValueError(f"percent = {percent}: must be in (0, 100)")
@@ -219,7 +220,7 @@ def assess_regime(gravel, fines) -> RegimeAssessment:
 
 def scenario_pair(scenario) -> tuple[object, object]:
     """(gravel GSD, fines GSD) of a scenario: the insert stages with the coarsest and the finest median."""
-    from .scenario import InsertStage
+    from ..scenario import InsertStage
 
     gsds = [st.gsd for st in scenario.stages if isinstance(st, InsertStage)]
     if len(gsds) < 2:
@@ -232,7 +233,7 @@ def scenario_pair(scenario) -> tuple[object, object]:
 
 def assess_scenario(path) -> RegimeAssessment:
     """Regime of the gravel/fines pair of a scenario TOML file."""
-    from .scenario import load_scenario
+    from ..scenario import load_scenario
 
     return assess_regime(*scenario_pair(load_scenario(path)))
 
@@ -357,7 +358,7 @@ def profile_figure(results: dict[str, InfiltrationProfile], path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .io.atomic import atomic_write
+    from ..io.atomic import atomic_write
 
     fig, ax = plt.subplots(1, 2, figsize=(7.2, 4.4), sharey=True)
     for label, res in results.items():

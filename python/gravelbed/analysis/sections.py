@@ -50,10 +50,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from .io.atomic import atomic_write
+from ..io.atomic import atomic_write
 
 if TYPE_CHECKING:  # pragma: no cover
-    from gravelbed.snapshot import Snapshot
+    from ..snapshot import Snapshot
 
 __all__ = [
     "SectionsError",
@@ -998,14 +998,14 @@ def load_snapshot(path, container_from=None):
     """Load a snapshot: HDF5 via Snapshot.load, or a LAMMPS/LIGGGHTS dump (``.dump``, ``.lammpstrj``,
     ``dump.*``). ``container_from``: a scenario TOML whose container replaces the snapshot's (for a dump,
     whose box bounds are otherwise taken as the container)."""
-    from gravelbed import snapshot as snapmod
+    from .. import snapshot as snapmod
 
     p = Path(path)
     if not p.exists():
         raise SectionsError(f"snapshot: {p} does not exist")
     cont = None
     if container_from is not None:
-        from gravelbed.scenario import load_scenario
+        from ..scenario import load_scenario
 
         cont = snapmod.Container.from_scenario(load_scenario(container_from).container)
     name = p.name.lower()

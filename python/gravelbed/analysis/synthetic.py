@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from gravelbed.snapshot import Container, Snapshot
+from ..snapshot import Container, Snapshot
 
 __all__ = [
     "LATTICE_SOLID_FRACTION",

@@ -8,7 +8,7 @@ written in ``docs/predictors.md``; the docstrings say it in short.
 What each empirical predictor takes is declared in ``PREDICTOR_INPUTS`` (argument -> statistic id
 of ``INPUT_STATISTICS``, with the units: D50 in **mm** for Komura, Carling & Reader, Wu & Wang);
 ``predict_empirical`` evaluates one from such statistics, ``empirical_statistics`` computes them
-from class fractions and ``sample_statistics`` from a ``gravelbed.grainsize.GrainSizeSample``.
+from class fractions and ``sample_statistics`` from a ``gravelbed.grains.sample.GrainSizeSample``.
 
 Grain-size statistics from class fractions (used by ``gravelbed.baselines``):
 a class j spans [lo_j, hi_j) between consecutive class edges; the open-ended first and last classes
@@ -385,7 +385,7 @@ def empirical_statistics(
 
 
 def sample_statistics(sample, p_size_mm: float = 5.0) -> dict[str, float]:
-    """The INPUT_STATISTICS of one ``gravelbed.grainsize.GrainSizeSample`` (duck-typed: it needs
+    """The INPUT_STATISTICS of one ``gravelbed.grains.sample.GrainSizeSample`` (duck-typed: it needs
     ``percentile(p)``, ``moments()`` and ``fraction_finer(size_mm)``), same definitions as
     :func:`empirical_statistics`."""
     sphi = float(sample.moments()["logarithmic"]["sorting_phi"])

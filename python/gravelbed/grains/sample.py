@@ -529,16 +529,17 @@ class GrainSizeSample:
 
     @classmethod
     def from_gsd(cls, gsd, name: str = "sample") -> GrainSizeSample:
-        """From a scenario's :class:`gravelbed.gsd.DiscreteGSD` (edges in m)."""
-        from gravelbed.gsd import DiscreteGSD
+        """From a scenario's :class:`gravelbed.grains.distributions.DiscreteGSD` (edges in m)."""
+        from .distributions import DiscreteGSD
 
         if not isinstance(gsd, DiscreteGSD):
             raise ValueError(f"gsd: only a DiscreteGSD (sieve classes) converts, got {type(gsd).__name__}")
         return cls(tuple(1000.0 * np.asarray(gsd.edges)), tuple(gsd.fractions), name, "scenario gsd")
 
     def to_gsd(self):
-        """This sample as a scenario :class:`gravelbed.gsd.DiscreteGSD` (edges in m), ready to pack."""
-        from gravelbed.gsd import DiscreteGSD
+        """This sample as a scenario :class:`gravelbed.grains.distributions.DiscreteGSD` (edges in m),
+        ready to pack."""
+        from .distributions import DiscreteGSD
 
         return DiscreteGSD(edges=(self.edges / 1000.0).tolist(), fractions=list(self.fractions))
 
