@@ -21,9 +21,10 @@ import numpy as np
 
 from gravelbed.analysis import sections as se
 from gravelbed.analysis import synthetic as sy
+from gravelbed.grains.classes import PAPER_CLASS_EDGES_MM
 from gravelbed.snapshot import Container
 
-EDGES = np.array([0.125, 0.25, 0.5, 1, 2, 4, 8, 16])
+EDGES = np.array(PAPER_CLASS_EDGES_MM)
 
 
 def bed(n: int, kind: str, seed: int = 0):

@@ -9,9 +9,9 @@ import math
 import numpy as np
 import pandas as pd
 
-from gravelbed.analysis.sections import write_parquet
 from gravelbed.grains.descriptors import scale_free_descriptors
 from gravelbed.grains.sample import GrainSizeSample
+from gravelbed.io.tables import write_parquet
 
 NOISE = 0.002
 

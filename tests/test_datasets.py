@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from gravelbed.analysis import sections as se
+from gravelbed.analysis import slabs
 from gravelbed.analysis import synthetic as sy
 from gravelbed.learn import datasets as ds
 
@@ -192,7 +193,7 @@ def test_layered_beds_put_the_fines_where_the_regime_says(beds):
         z = snap.positions[:, 2]
         mid = 0.5 * (z[~fines].min() + z[~fines].max())
         upper.append((z[fines] > mid).mean())
-        slab = se.slab_profile(snap, slabs=4)
+        slab = slabs.slab_profile(snap, slabs=4)
         assert slab["porosity"].between(0, 1).all()
     # bridging: fines in a layer below the top (e-folding 2 gravel diameters, 25 mm bed);
     # percolation: from the floor up

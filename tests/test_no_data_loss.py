@@ -32,16 +32,11 @@ import pytest
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
+from gravelbed.io.dump import read_lammps_dump, write_lammps_dump
 from gravelbed.io.lock import LOCK_NAME, OutputLockedError, output_lock
+from gravelbed.io.vtk import write_vtk
 from gravelbed.scenario import Scenario
-from gravelbed.snapshot import (
-    Container,
-    Snapshot,
-    SnapshotError,
-    read_lammps_dump,
-    write_lammps_dump,
-    write_vtk,
-)
+from gravelbed.snapshot import Container, Snapshot, SnapshotError
 
 dem = pytest.importorskip("gravelbed._dem")
 needs_engine = pytest.mark.skipif(not hasattr(dem, "Simulation"), reason="gravelbed._dem not built")

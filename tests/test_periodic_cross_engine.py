@@ -30,9 +30,9 @@ import shutil
 
 import pytest
 
+from gravelbed.analysis.bed import interior_porosity
 from gravelbed.engines import peers
 from gravelbed.scenario import Scenario
-from gravelbed.snapshot import interior_porosity
 
 D = 0.006
 TOL = 0.007  # 3 sigma of the difference of two runs (see the module docstring)

@@ -16,10 +16,11 @@ import math
 import numpy as np
 import pytest
 
-from gravelbed.analysis import sections
+from gravelbed.analysis import sections, slabs
+from gravelbed.analysis.bed import interior_porosity
 from gravelbed.analysis.synthetic import lattice_packing
 from gravelbed.engines import peers
-from gravelbed.snapshot import Container, Snapshot, interior_porosity
+from gravelbed.snapshot import Container, Snapshot
 
 D = 0.01
 A = D  # simple cubic, touching
@@ -70,10 +71,10 @@ def test_bulk_and_slab_porosity_exact():
     snap = _lattice()
     # slab [a, 4a] of whole layers: pi/6 whatever the wall margin (no walls on periodic axes)
     for wm in (None, 0.0, 0.005):
-        b = sections.bulk_porosity(snap, wall_margin=wm, bottom_margin=A, top_margin=A, surface=5 * A)
+        b = slabs.bulk_porosity(snap, wall_margin=wm, bottom_margin=A, top_margin=A, surface=5 * A)
         assert b["porosity"] == pytest.approx(1.0 - math.pi / 6, abs=1e-12)
         assert b["region_volume"] == pytest.approx(0.04 * 0.03 * 3 * A, rel=1e-12)
-    sl = sections.slab_profile(snap, edges=[0.0, A / 2, A, 3 * A], surface=5 * A)
+    sl = slabs.slab_profile(snap, edges=[0.0, A / 2, A, 3 * A], surface=5 * A)
     half = 1.0 - math.pi / 6  # half a layer: half of each sphere
     np.testing.assert_allclose(sl["porosity"], [half, half, half], atol=1e-12)
     assert interior_porosity(snap, margin=A) == pytest.approx(1.0 - math.pi / 6, abs=1e-12)
@@ -83,7 +84,7 @@ def test_only_x_periodic_interior_porosity():
     snap = lattice_packing("sc", cells=(4, 3, 5), diameter=D, shift=(0.0, 0.5, 0.5), periodic=("x",))
     # y has walls: a margin of a from them keeps whole cells; x spans the period
     assert interior_porosity(snap, margin=A) == pytest.approx(1.0 - math.pi / 6, abs=1e-12)
-    b = sections.bulk_porosity(snap, wall_margin=A, bottom_margin=A, top_margin=A, surface=5 * A)
+    b = slabs.bulk_porosity(snap, wall_margin=A, bottom_margin=A, top_margin=A, surface=5 * A)
     assert b["porosity"] == pytest.approx(1.0 - math.pi / 6, abs=1e-12)
 
 
@@ -100,7 +101,7 @@ def test_without_the_periodic_flag_the_seam_spheres_are_halved():
     walled = Snapshot(
         **{**snap.__dict__, "container": Container(kind="box", lo=(0, 0, 0), hi=(0.04, 0.03, 0.05))}
     )
-    b = sections.bulk_porosity(walled, wall_margin=0.0, bottom_margin=A, top_margin=A, surface=5 * A)
+    b = slabs.bulk_porosity(walled, wall_margin=0.0, bottom_margin=A, top_margin=A, surface=5 * A)
     assert b["porosity"] > 1.0 - math.pi / 6 + 0.05
 
 
@@ -121,7 +122,7 @@ def test_snapshot_records_periodicity(tmp_path):
 
 
 def test_dump_round_trip_keeps_periodicity(tmp_path):
-    from gravelbed.snapshot import read_lammps_dump, write_lammps_dump
+    from gravelbed.io.dump import read_lammps_dump, write_lammps_dump
 
     snap = _lattice(("x",))
     write_lammps_dump(snap, tmp_path / "a.dump")

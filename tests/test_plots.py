@@ -8,6 +8,7 @@ import pytest
 from gravelbed import plots
 from gravelbed.analysis import sections
 from gravelbed.analysis import synthetic as sy
+from gravelbed.io import tables
 
 
 @pytest.fixture(scope="module")
@@ -57,7 +58,7 @@ def test_cli_plot(profs, tmp_path):
 
     z, _ = profs
     p = tmp_path / "z.parquet"
-    sections.write_profile(z, p)
+    tables.write_profile(z, p)
     r = CliRunner()
     res = r.invoke(app, ["plot", "profile", str(p), "-o", str(tmp_path / "f.png"), "--pdf"])
     assert res.exit_code == 0, res.output

@@ -17,7 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gravelbed.snapshot import Container, Snapshot, SnapshotError, read_lammps_dump, write_lammps_dump
+from gravelbed.io.dump import read_lammps_dump, write_lammps_dump
+from gravelbed.snapshot import Container, Snapshot, SnapshotError
 
 FUZZ = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 

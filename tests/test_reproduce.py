@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gravelbed.analysis.metrics import scores
-from gravelbed.analysis.sections import read_parquet
+from gravelbed.io.tables import read_parquet
 from gravelbed.scenario import Scenario
 from gravelbed.snapshot import Snapshot
 from gravelbed.workflows import reproduce as R

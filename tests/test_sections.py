@@ -18,8 +18,12 @@ import pandas as pd
 import pytest
 
 from gravelbed.analysis import sections as se
+from gravelbed.analysis import slabs
 from gravelbed.analysis import synthetic as sy
-from gravelbed.snapshot import Container, Snapshot, SnapshotError, read_lammps_dump, write_lammps_dump
+from gravelbed.io import tables
+from gravelbed.io.dump import read_lammps_dump, write_lammps_dump
+from gravelbed.io.load import load_snapshot
+from gravelbed.snapshot import Container, Snapshot, SnapshotError
 
 D = 0.01
 
@@ -67,19 +71,19 @@ def test_circle_disc_area():
 
 def test_sphere_slab_volume_closed_form_and_monte_carlo():
     r = 0.5
-    assert se.sphere_slab_volume(0, r, -1, 1) == pytest.approx(4 / 3 * math.pi * r**3, rel=1e-14)
+    assert slabs.sphere_slab_volume(0, r, -1, 1) == pytest.approx(4 / 3 * math.pi * r**3, rel=1e-14)
     h = 0.2  # cap of height h: pi h^2 (3r - h) / 3
-    assert se.sphere_slab_volume(0, r, r - h, 9) == pytest.approx(
+    assert slabs.sphere_slab_volume(0, r, r - h, 9) == pytest.approx(
         math.pi * h * h * (3 * r - h) / 3, rel=1e-13
     )
-    assert se.sphere_slab_volume(0, r, 2, 3) == 0.0
+    assert slabs.sphere_slab_volume(0, r, 2, 3) == 0.0
     rng = np.random.default_rng(0)
     p = rng.uniform(-r, r, (400_000, 3))
     p = p[(p**2).sum(axis=1) < r * r]
     a, b = -0.1, 0.3
     mc = ((p[:, 2] >= a) & (p[:, 2] < b)).mean() * 4 / 3 * math.pi * r**3
     sd = math.sqrt(0.25 / len(p)) * 4 / 3 * math.pi * r**3
-    assert se.sphere_slab_volume(0, r, a, b) == pytest.approx(mc, abs=4 * sd)
+    assert slabs.sphere_slab_volume(0, r, a, b) == pytest.approx(mc, abs=4 * sd)
 
 
 # -------------------------------------------------------------------------------- lattices
@@ -120,7 +124,7 @@ def test_lattice_mean_over_planes_is_volumetric(kind):
         err = abs(df["porosity"].mean() - (1 - phi))
         assert err <= quad_tol(phi, h, D / 2), (kind, axis, err)
     # the exact slab volumes give the lattice value to round-off
-    slab = se.slab_profile(snap, edges=[0, a, 2 * a, 3 * a], surface=n * a)
+    slab = slabs.slab_profile(snap, edges=[0, a, 2 * a, 3 * a], surface=n * a)
     assert slab["porosity"].to_numpy() == pytest.approx(np.full(3, 1 - phi), abs=1e-12)
 
 
@@ -232,7 +236,7 @@ def test_fine_fraction_with_fines_between_edges():
     # 1.5 mm is in [1, 4), 6 mm in [4, inf): the fine edge at 2 mm is not a class edge and still exact
     assert df["f2_sphere"].iloc[0] == pytest.approx(a_f / (a_f + a_c))
     assert df["f3_sphere"].iloc[0] == pytest.approx(a_c / (a_f + a_c))
-    ff = se.fine_fraction_profile(snap, positions=[0.02], surface=0.04)
+    ff = slabs.fine_fraction_profile(snap, positions=[0.02], surface=0.04)
     assert ff["fine"].iloc[0] == pytest.approx(a_f / (a_f + a_c))
 
 
@@ -257,7 +261,7 @@ def test_rsa_has_no_overlaps(rsa):
 
 def test_delesse_regular_planes(rsa):
     z0, z1, K = 0.005, 0.035, 750
-    slab = se.slab_profile(rsa, edges=[z0, z1], surface=0.04)
+    slab = slabs.slab_profile(rsa, edges=[z0, z1], surface=0.04)
     phi = 1 - slab["porosity"].iloc[0]
     df = se.profile(rsa, "z", planes=K, bounds=(z0, z1), surface=0.04)
     err = abs(df["porosity"].mean() - slab["porosity"].iloc[0])
@@ -269,7 +273,7 @@ def test_delesse_random_planes(rsa):
     rng = np.random.default_rng(2)
     pos = rng.uniform(0.0, 0.04, 400)
     df = se.profile(rsa, "z", positions=pos, surface=0.04)
-    vol = se.slab_profile(rsa, edges=[0.0, 0.04], surface=0.04)["porosity"].iloc[0]
+    vol = slabs.slab_profile(rsa, edges=[0.0, 0.04], surface=0.04)["porosity"].iloc[0]
     sigma = df["porosity"].std(ddof=1) / math.sqrt(len(pos))
     assert abs(df["porosity"].mean() - vol) <= 4 * sigma
     # x-planes, surface at the box top: same volume, other direction
@@ -282,7 +286,7 @@ def test_z_x_y_planes_see_the_same_bed(rsa):
     """With the detected surface, the means over z-, x- and y-planes all estimate the exact volume fraction of
     the region below the surface: A_t and the clipping at the surface describe the same region."""
     g = se.bed_geometry(rsa)
-    vol = se.slab_profile(rsa, edges=[g.z_floor, g.z_surface])["porosity"].iloc[0]
+    vol = slabs.slab_profile(rsa, edges=[g.z_floor, g.z_surface])["porosity"].iloc[0]
     K = 400
     h = max(g.z_surface - g.z_floor, 0.04) / K
     for axis in ("z", "x", "y"):
@@ -296,13 +300,13 @@ def test_bulk_porosity_default_margins_are_twice_the_volume_weighted_d50(rsa):
     d = 2 * rsa.radii
     d50, d90 = np.quantile(d, [0.5, 0.9], weights=d**3, method="inverted_cdf")
     assert d90 > 1.2 * d50  # the sizes differ enough to tell which one is used
-    res = se.bulk_porosity(rsa, surface=0.04)
+    res = slabs.bulk_porosity(rsa, surface=0.04)
     assert res["wall_margin"] == pytest.approx(2 * d50, rel=1e-12)
     assert (res["z_lo"], res["z_hi"]) == pytest.approx((2 * d50, 0.04 - 2 * d50), rel=1e-12)
 
 
 def test_bulk_porosity_vs_monte_carlo(rsa):
-    res = se.bulk_porosity(rsa, wall_margin=0.006, top_margin=0.004, bottom_margin=0.003, surface=0.04)
+    res = slabs.bulk_porosity(rsa, wall_margin=0.006, top_margin=0.004, bottom_margin=0.003, surface=0.04)
     rng = np.random.default_rng(9)
     n = 200_000
     lo, hi = np.array([0.006, 0.006, 0.003]), np.array([0.034, 0.034, 0.036])
@@ -357,7 +361,7 @@ def test_same_numbers_from_a_lammps_dump(rsa, tmp_path):
     for i, (c, r) in enumerate(zip(rsa.positions, rsa.radii, strict=True)):
         lines.append(f"{i + 1} 1 {float(2 * r)!r} {float(c[2])!r} {float(c[1])!r} {float(c[0])!r}")
     q.write_text("\n".join(lines) + "\n")
-    c = se.profile(se.load_snapshot(q), "z", planes=200, classify_by="both")
+    c = se.profile(load_snapshot(q), "z", planes=200, classify_by="both")
     np.testing.assert_allclose(c[cols].to_numpy(float), a[cols].to_numpy(float), rtol=1e-12)
 
 
@@ -368,14 +372,14 @@ def test_parquet_and_csv_round_trip_with_provenance(rsa, tmp_path):
     rsa.provenance["seed"] = 5
     df = se.profile(rsa, "z", planes=50, classify_by="both")
     out = tmp_path / "p.parquet"
-    written = se.write_profile(df, out, csv=True)
+    written = tables.write_profile(df, out, csv=True)
     assert out in written and (tmp_path / "p.csv") in written
-    back = se.read_profile(out)
+    back = tables.read_profile(out)
     pd.testing.assert_frame_equal(back, df, check_like=False)
     meta = back.attrs["gravelbed"]
     assert meta["provenance"]["seed"] == 5 and meta["axis"] == "z"
     assert meta["classify_by"] == ["sphere", "section"]
-    csv = se.read_profile(tmp_path / "p.csv")
+    csv = tables.read_profile(tmp_path / "p.csv")
     assert csv["porosity"].to_numpy() == pytest.approx(df["porosity"].to_numpy())
     assert csv.attrs["gravelbed"]["n_spheres"] == len(rsa)
 
@@ -418,7 +422,7 @@ def test_bad_inputs_raise_clear_errors(rsa):
     with pytest.raises(se.SectionsError, match="surface"):
         se.profile(rsa, surface=-1.0)
     with pytest.raises(se.SectionsError, match="wall_margin"):
-        se.bulk_porosity(rsa, wall_margin=0.03)
+        slabs.bulk_porosity(rsa, wall_margin=0.03)
     assert issubclass(se.SectionsError, ValueError)
 
 
@@ -435,7 +439,7 @@ def test_cli_sections(tmp_path, rsa):
         app, ["sections", str(snap), "--axis", "x", "--planes", "40", "-o", str(out), "--csv"]
     )
     assert res.exit_code == 0, res.output
-    assert len(se.read_profile(out)) == 40 and (tmp_path / "prof.csv").exists()
+    assert len(tables.read_profile(out)) == 40 and (tmp_path / "prof.csv").exists()
     # not HDF5: clear error, exit 2, nothing written
     bad = tmp_path / "not.h5"
     bad.write_text("hello")
@@ -448,4 +452,4 @@ def test_cli_sections(tmp_path, rsa):
     res = runner.invoke(app, ["sections", str(snap), "-o", str(out2), "--class-edges", "2,1"])
     assert res.exit_code == 2 and "strictly increasing" in res.output and not out2.exists()
     with pytest.raises(SnapshotError):
-        se.load_snapshot(bad)
+        load_snapshot(bad)

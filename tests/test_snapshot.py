@@ -6,18 +6,11 @@ import h5py
 import numpy as np
 import pytest
 
+from gravelbed.analysis.bed import bed_top, equivalent_bed_height, interior_porosity
 from gravelbed.io.atomic import atomic_path
-from gravelbed.snapshot import (
-    Container,
-    Snapshot,
-    SnapshotError,
-    bed_top,
-    equivalent_bed_height,
-    interior_porosity,
-    read_lammps_dump,
-    write_lammps_dump,
-    write_vtk,
-)
+from gravelbed.io.dump import read_lammps_dump, write_lammps_dump
+from gravelbed.io.vtk import write_vtk
+from gravelbed.snapshot import Container, Snapshot, SnapshotError
 
 BOX = Container(kind="box", lo=(0, 0, 0), hi=(0.1, 0.08, 0.3))
 CYL = Container(kind="cylinder", center=(0.0, 0.0), radius=0.09, z_lo=0.0, z_hi=0.7, open_top=False)

@@ -15,7 +15,7 @@ The package imports nothing heavy at start-up; these are loaded on first use:
 
 from typing import Any
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 _LAZY = {
     "predict_porosity": "gravelbed.surrogate",

@@ -8,11 +8,11 @@
   ``format = "gravelbed-snapshot"``, ``format_version`` and ``provenance`` (a JSON string: scenario, seed,
   engine, engine_version, gravelbed_version, created). Writes are atomic (temporary file in the same
   folder, then ``os.replace``), so a crash never leaves a half-written snapshot under the final name.
-* LAMMPS/LIGGGHTS ``dump custom`` text (:func:`write_lammps_dump`, :func:`read_lammps_dump`). LAMMPS types
-  are 1-based: type = material index + 1.
-* Legacy VTK POLYDATA (:func:`write_vtk`) that ParaView opens: one vertex per grain, point arrays
-  ``radius``, ``id``, ``type``, ``velocity``. In ParaView use the *Glyph* filter, glyph type *Sphere*,
-  scale array ``radius`` (scale factor 2, since the sphere source has radius 0.5).
+The exchange formats live in :mod:`gravelbed.io`: LAMMPS/LIGGGHTS dumps (:mod:`gravelbed.io.dump`), legacy
+VTK (:mod:`gravelbed.io.vtk`), ParaView series (:mod:`gravelbed.io.vtu`), and loading either kind of file
+(:func:`gravelbed.io.load.load_snapshot`); quick bed measures are :mod:`gravelbed.analysis.bed`. Their old
+names here (``gravelbed.snapshot.read_lammps_dump`` ...) still work for one release, with a
+``DeprecationWarning``.
 """
 
 from __future__ import annotations
@@ -29,17 +29,7 @@ import numpy as np
 
 from .io.atomic import atomic_path
 
-__all__ = [
-    "Container",
-    "Snapshot",
-    "SnapshotError",
-    "read_lammps_dump",
-    "write_lammps_dump",
-    "write_vtk",
-    "bed_top",
-    "interior_porosity",
-    "equivalent_bed_height",
-]
+__all__ = ["Container", "Snapshot", "SnapshotError"]
 
 FORMAT = "gravelbed-snapshot"
 FORMAT_VERSION = 1
@@ -51,22 +41,34 @@ class SnapshotError(ValueError):
 
 
 # ---------------------------------------------------------------------------------------------------------
-# atomic writes: one home, gravelbed.io.atomic
+# names that moved out of this module: deprecated here for one release
+
+#: old name -> (module it lives in now, its name there)
+_MOVED = {
+    "atomic_write": ("gravelbed.io.atomic", "atomic_path"),
+    "read_lammps_dump": ("gravelbed.io.dump", "read_lammps_dump"),
+    "write_lammps_dump": ("gravelbed.io.dump", "write_lammps_dump"),
+    "write_vtk": ("gravelbed.io.vtk", "write_vtk"),
+    "bed_top": ("gravelbed.analysis.bed", "bed_top"),
+    "interior_porosity": ("gravelbed.analysis.bed", "interior_porosity"),
+    "equivalent_bed_height": ("gravelbed.analysis.bed", "equivalent_bed_height"),
+}
 
 
 def __getattr__(name: str):
-    """``gravelbed.snapshot.atomic_write`` (a context manager) is deprecated for one release: it is
-    :class:`gravelbed.io.atomic.atomic_path`."""
-    if name == "atomic_write":
+    """``gravelbed.snapshot.read_lammps_dump`` and the other names of :data:`_MOVED` are deprecated for one
+    release: they warn and return the object from its new home."""
+    if name in _MOVED:
+        import importlib
         import warnings
 
+        module, new = _MOVED[name]
         warnings.warn(
-            "gravelbed.snapshot.atomic_write is deprecated and will be removed: "
-            "use gravelbed.io.atomic.atomic_path",
+            f"gravelbed.snapshot.{name} is deprecated and will be removed: use {module}.{new}",
             DeprecationWarning,
             stacklevel=2,
         )
-        return atomic_path
+        return getattr(importlib.import_module(module), new)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -460,304 +462,3 @@ def _json_default(o):
     if isinstance(o, _dt.datetime):
         return o.isoformat()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-# ---------------------------------------------------------------------------------------------------------
-# LAMMPS / LIGGGHTS dump
-
-
-def write_lammps_dump(snap: Snapshot, path: str | os.PathLike, timestep: int | None = None) -> None:
-    """``dump custom`` text: ``ITEM: ATOMS id type x y z vx vy vz radius omegax omegay omegaz mass``
-    (type = material index + 1). The box bounds are the container's bounding box."""
-    snap.check(path)
-    if timestep is None:
-        timestep = int(snap.provenance.get("step", 0) or 0)
-    lo, hi = snap.container.bounds()
-    n = len(snap)
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="ascii") as f:
-            f.write(f"ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{n}\n")
-            flags = " ".join("pp" if p else "ff" for p in snap.container.periodic_axes())
-            f.write(f"ITEM: BOX BOUNDS {flags}\n")
-            for a, b in zip(lo, hi, strict=True):
-                f.write(f"{a:.17g} {b:.17g}\n")
-            f.write("ITEM: ATOMS id type x y z vx vy vz radius omegax omegay omegaz mass\n")
-            num = np.column_stack(
-                [snap.positions, snap.velocities, snap.radii, snap.angular_velocities, snap.masses]
-            )
-            ids = snap.ids
-            types = snap.types.astype(np.int64) + 1
-            lines = [
-                f"{i} {t} " + " ".join(f"{x:.17g}" for x in row)
-                for i, t, row in zip(ids.tolist(), types.tolist(), num.tolist(), strict=True)
-            ]
-            f.write("\n".join(lines))
-            if lines:
-                f.write("\n")
-
-
-def _read_frames(path: Path):
-    """Yield (timestep, box_lines, columns, rows, box_flags) for each frame of a dump file (box_flags: the
-    boundary flags after ``ITEM: BOX BOUNDS``, e.g. ``["pp", "pp", "ff"]``; empty if the header has none)."""
-    with open(path, encoding="ascii", errors="replace") as f:
-        lines = f.read().splitlines()
-    i = 0
-    n_lines = len(lines)
-    while i < n_lines:
-        line = lines[i].strip()
-        if not line:
-            i += 1
-            continue
-        if not line.startswith("ITEM: TIMESTEP"):
-            raise SnapshotError(f"{path}:{i + 1}: expected 'ITEM: TIMESTEP', found {line[:40]!r}")
-        try:
-            ts = int(lines[i + 1].split()[0])
-            if not lines[i + 2].startswith("ITEM: NUMBER OF ATOMS"):
-                raise SnapshotError(f"{path}:{i + 3}: expected 'ITEM: NUMBER OF ATOMS'")
-            n = int(lines[i + 3].split()[0])
-            if not lines[i + 4].startswith("ITEM: BOX BOUNDS"):
-                raise SnapshotError(f"{path}:{i + 5}: expected 'ITEM: BOX BOUNDS'")
-            flags = lines[i + 4].split()[3:]
-            box = [lines[i + 5 + k].split() for k in range(3)]
-            head = lines[i + 8]
-            if not head.startswith("ITEM: ATOMS"):
-                raise SnapshotError(f"{path}:{i + 9}: expected 'ITEM: ATOMS ...'")
-        except (IndexError, ValueError):
-            raise SnapshotError(f"{path}:{i + 1}: truncated or malformed dump header") from None
-        cols = head.split()[2:]
-        rows = lines[i + 9 : i + 9 + n]
-        if len(rows) < n:
-            raise SnapshotError(f"{path}: frame at timestep {ts} announces {n} atoms but has {len(rows)}")
-        yield ts, box, cols, rows, flags
-        i += 9 + n
-
-
-def read_lammps_dump(
-    path: str | os.PathLike,
-    container: Container | None = None,
-    frame: int = -1,
-    density: float = 2350.0,
-    dt: float | None = None,
-) -> Snapshot:
-    """Read one frame (default: the last) of a LAMMPS/LIGGGHTS ``dump custom`` file.
-
-    Needs columns ``id type x y z`` (or ``xu yu zu``, or scaled ``xs ys zs``) and ``radius`` or
-    ``diameter``; ``vx vy vz``, ``omegax omegay omegaz`` and ``mass`` are read if present (else zero
-    velocities, and masses from ``density``). Types become 0-based material indices. Without
-    ``container`` the box bounds become a box container, periodic in x and/or y where the dump's box
-    flags say ``pp``. ``time`` = timestep · ``dt`` if ``dt`` is given."""
-    path = Path(path)
-    if not path.exists():
-        raise SnapshotError(f"{path}: no such file")
-    frames = list(_read_frames(path))
-    if not frames:
-        raise SnapshotError(f"{path}: no frame found (not a LAMMPS dump?)")
-    try:
-        ts, box, cols, rows, flags = frames[frame]
-    except IndexError:
-        raise SnapshotError(f"{path}: frame {frame} requested but the file has {len(frames)}") from None
-    idx = {c: k for k, c in enumerate(cols)}
-    try:
-        bounds = [(float(b[0]), float(b[1])) for b in box]
-    except (ValueError, IndexError):
-        raise SnapshotError(f"{path}: cannot parse box bounds") from None
-
-    def pick(*names):
-        for group in names:
-            if all(c in idx for c in group):
-                return group
-        return None
-
-    need = {"id", "type"} - set(idx)
-    pos_cols = pick(("x", "y", "z"), ("xu", "yu", "zu"), ("xs", "ys", "zs"))
-    size_col = "radius" if "radius" in idx else ("diameter" if "diameter" in idx else None)
-    if need or pos_cols is None or size_col is None:
-        miss = sorted(need) + ([] if pos_cols else ["x y z"]) + ([] if size_col else ["radius|diameter"])
-        raise SnapshotError(f"{path}: dump lacks column(s) {', '.join(miss)}; has: {' '.join(cols)}")
-    n = len(rows)
-    if n:
-        try:
-            data = np.array([r.split() for r in rows], dtype=object)
-            if data.ndim != 2 or data.shape[1] < len(cols):
-                raise ValueError
-        except ValueError:
-            raise SnapshotError(f"{path}: rows do not all have {len(cols)} columns") from None
-    else:
-        data = np.zeros((0, len(cols)), dtype=object)
-
-    def col(name, dtype=float):
-        try:
-            return data[:, idx[name]].astype(dtype)
-        except (ValueError, OverflowError):
-            raise SnapshotError(f"{path}: column {name!r} holds a value that is not a number") from None
-
-    ids = col("id", np.int64).astype(np.uint64)
-    types = col("type", np.int64)
-    if n and types.min() < 1:
-        raise SnapshotError(f"{path}: LAMMPS types are 1-based, found type {types.min()}")
-    pos = np.column_stack([col(c) for c in pos_cols]) if n else np.zeros((0, 3))
-    if pos_cols[0] == "xs":
-        for k in range(3):
-            pos[:, k] = bounds[k][0] + pos[:, k] * (bounds[k][1] - bounds[k][0])
-    r = col(size_col)
-    if size_col == "diameter":
-        r = r / 2.0
-    vel = np.column_stack([col(c) for c in ("vx", "vy", "vz")]) if pick(("vx", "vy", "vz")) else None
-    om = (
-        np.column_stack([col(c) for c in ("omegax", "omegay", "omegaz")])
-        if pick(("omegax", "omegay", "omegaz"))
-        else None
-    )
-    if "mass" in idx:
-        mass = col("mass")
-        mass_src = "dump"
-    else:
-        mass = density * 4.0 / 3.0 * math.pi * r**3
-        mass_src = f"density {density:g} kg/m3"
-    if container is None:
-        try:
-            container = Container(
-                kind="box",
-                lo=tuple(b[0] for b in bounds),
-                hi=tuple(b[1] for b in bounds),
-                open_top=True,
-                periodic=tuple(ax for ax, f in zip("xy", flags[:2], strict=False) if f == "pp"),
-            )
-        except SnapshotError as e:
-            raise SnapshotError(f"{path}: box bounds: {e}") from None
-    order = np.argsort(ids, kind="stable")
-    z3 = np.zeros((n, 3))
-    snap = Snapshot(
-        ids=ids[order],
-        types=(types - 1).astype(np.uint32)[order],
-        positions=pos[order] if n else z3,
-        velocities=(vel if vel is not None else z3)[order] if n else z3,
-        angular_velocities=(om if om is not None else z3)[order] if n else z3,
-        radii=r[order],
-        masses=mass[order],
-        container=container,
-        time=0.0 if dt is None else ts * dt,
-        provenance={
-            "imported_from": str(path),
-            "format": "lammps-dump",
-            "timestep": ts,
-            "mass_from": mass_src,
-            "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        },
-    )
-    return snap.check(path)
-
-
-# ---------------------------------------------------------------------------------------------------------
-# VTK
-
-
-def write_vtk(snap: Snapshot, path: str | os.PathLike) -> None:
-    """Legacy VTK (ASCII) POLYDATA: points = grain centres, vertices, point data radius/id/type/velocity."""
-    snap.check(path)
-    n = len(snap)
-    with atomic_path(path) as tmp:
-        with open(tmp, "w", encoding="ascii") as f:
-            f.write("# vtk DataFile Version 3.0\n")
-            f.write(f"gravelbed snapshot t={snap.time:.9g} s n={n}\n")
-            f.write("ASCII\nDATASET POLYDATA\n")
-            f.write(f"POINTS {n} double\n")
-            f.write("\n".join(" ".join(f"{x:.17g}" for x in p) for p in snap.positions.tolist()))
-            f.write("\n" if n else "")
-            f.write(f"VERTICES {n} {2 * n}\n")
-            f.write("".join(f"1 {i}\n" for i in range(n)))
-            f.write(f"POINT_DATA {n}\n")
-            f.write("SCALARS radius double 1\nLOOKUP_TABLE default\n")
-            f.write("".join(f"{x:.17g}\n" for x in snap.radii.tolist()))
-            f.write("SCALARS id unsigned_long 1\nLOOKUP_TABLE default\n")
-            f.write("".join(f"{x}\n" for x in snap.ids.tolist()))
-            f.write("SCALARS type int 1\nLOOKUP_TABLE default\n")
-            f.write("".join(f"{x + 1}\n" for x in snap.types.tolist()))
-            f.write("VECTORS velocity double\n")
-            f.write("".join(" ".join(f"{x:.9g}" for x in v) + "\n" for v in snap.velocities.tolist()))
-
-
-# ---------------------------------------------------------------------------------------------------------
-# quick bed measures (the full cross-section analysis lives in gravelbed.analysis.sections)
-
-
-def bed_top(snap: Snapshot) -> float:
-    """Top of the highest grain, m (the container floor if empty)."""
-    if len(snap) == 0:
-        return float(snap.container.z_lo)
-    return float(np.max(snap.positions[:, 2] + snap.radii))
-
-
-def _clipped_sphere_volume(pos, r, inside, fully_in, fully_out, k: int = 20) -> float:
-    """Σ volume(sphere ∩ region). Spheres wholly in or out are exact; the rest by a k³ mid-point grid over
-    each sphere's bounding cube (relative error per boundary sphere ~1/k; they average out)."""
-    vol = 4.0 / 3.0 * math.pi * r**3
-    total = float(vol[fully_in].sum())
-    part = ~(fully_in | fully_out)
-    if part.any():
-        g = (np.arange(k) + 0.5) / k * 2.0 - 1.0
-        gx, gy, gz = np.meshgrid(g, g, g, indexing="ij")
-        unit = np.column_stack([gx.ravel(), gy.ravel(), gz.ravel()])
-        unit = unit[(unit**2).sum(axis=1) <= 1.0]
-        for p, rr, v in zip(pos[part], r[part], vol[part], strict=True):
-            total += v * float(inside(p + rr * unit).mean())
-    return total
-
-
-def interior_porosity(snap: Snapshot, margin: float | None = None, top: float | None = None) -> float:
-    """Porosity of the interior of the bed: 1 − (volume of spheres clipped to an interior region) / (its
-    volume). The region is the container shrunk by ``margin`` (default 2 × the largest diameter) from the
-    side walls and the floor, and from the bed top (top of the highest grain) downwards. A periodic axis has
-    no side walls: the region spans the whole period there and a sphere straddling the seam counts once,
-    whole (its parts on both sides); periodic in x and y, the region is a slab and the result exact."""
-    if len(snap) == 0:
-        raise ValueError("empty snapshot")
-    c = snap.container
-    m = 2.0 * float(snap.diameters.max()) if margin is None else float(margin)
-    zt = bed_top(snap) if top is None else float(top)
-    z0, z1 = c.z_lo + m, zt - m
-    if z1 <= z0:
-        raise ValueError(f"bed too thin for an interior region (margin {m:g} m)")
-    p, r = snap.positions, snap.radii
-    if c.kind == "box":
-        per = np.array(c.periodic_axes())
-        mm = np.where(per, 0.0, m)
-        lo = np.array([c.lo[0] + mm[0], c.lo[1] + mm[1], z0])
-        hi = np.array([c.hi[0] - mm[0], c.hi[1] - mm[1], z1])
-        if np.any(hi <= lo):
-            raise ValueError(f"container too narrow for an interior region (margin {m:g} m)")
-        region_vol = float(np.prod(hi - lo))
-        if per[0] and per[1]:  # a slab: exact cap volumes (a straddling sphere is whole in the period)
-            ua = np.clip(z0 - p[:, 2], -r, r)
-            ub = np.clip(z1 - p[:, 2], -r, r)
-            solid = float(np.sum(math.pi * (r * r * (ub - ua) - (ub**3 - ua**3) / 3.0)))
-            return 1.0 - solid / region_vol
-        # a periodic coordinate never takes a sphere out of the region: test the others only
-        lo_t = np.where(per, -np.inf, lo)
-        hi_t = np.where(per, np.inf, hi)
-        fin = np.all((p - r[:, None] >= lo_t) & (p + r[:, None] <= hi_t), axis=1)
-        fout = np.any((p + r[:, None] <= lo_t) | (p - r[:, None] >= hi_t), axis=1)
-
-        def inside(q):
-            return np.all((q >= lo_t) & (q <= hi_t), axis=1)
-    else:
-        cx, cy = c.center
-        rin = c.radius - m
-        if rin <= 0:
-            raise ValueError(f"container too narrow for an interior region (margin {m:g} m)")
-        rho = np.hypot(p[:, 0] - cx, p[:, 1] - cy)
-        fin = (rho + r <= rin) & (p[:, 2] - r >= z0) & (p[:, 2] + r <= z1)
-        fout = (rho - r >= rin) | (p[:, 2] + r <= z0) | (p[:, 2] - r >= z1)
-
-        def inside(q):
-            return (np.hypot(q[:, 0] - cx, q[:, 1] - cy) <= rin) & (q[:, 2] >= z0) & (q[:, 2] <= z1)
-
-        region_vol = math.pi * rin**2 * (z1 - z0)
-    solid = _clipped_sphere_volume(p, r, inside, fin, fout)
-    return 1.0 - solid / region_vol
-
-
-def equivalent_bed_height(snap: Snapshot, porosity: float) -> float:
-    """Height of a bed of the given porosity holding all the grains' solid volume, m."""
-    solid = float((4.0 / 3.0 * math.pi * snap.radii**3).sum())
-    return solid / (snap.container.cross_section_area() * (1.0 - porosity))

@@ -48,6 +48,7 @@ from scipy.special import ndtr, ndtri
 
 from ..grains import distributions as _gsd
 from . import sections as _sections
+from .slabs import slab_profile, sphere_slab_volume
 
 __all__ = [
     "GIBSON_BRIDGING_MAX",
@@ -284,7 +285,7 @@ def clogging_verdict(index: float, threshold: float = CLOGGING_INDEX_THRESHOLD) 
 
 
 def _fines_mass_between(pos, rad, density, a, b) -> float:
-    return float(np.sum(density * _sections.sphere_slab_volume(pos[:, 2], rad, a, b)))
+    return float(np.sum(density * sphere_slab_volume(pos[:, 2], rad, a, b)))
 
 
 def analyse_snapshot(snapshot, slabs: int = 20, fines_mm: float = 2.0) -> InfiltrationProfile:
@@ -320,7 +321,7 @@ def analyse_snapshot(snapshot, slabs: int = 20, fines_mm: float = 2.0) -> Infilt
             f"snapshot: the gravel bed is {height * 1e3:.3g} mm high, less than two gravel layers "
             f"(2 × D50 = {2e3 * layer:.3g} mm); top and bottom layers would overlap"
         )
-    prof = _sections.slab_profile(snapshot, slabs=slabs, fines_mm=fines_mm, surface=z_s)
+    prof = slab_profile(snapshot, slabs=slabs, fines_mm=fines_mm, surface=z_s)
     prof["depth"] = z_s - prof["location"]
     fp, fr = pos[fine], rad[fine]
     rho = np.asarray(snapshot.masses, dtype=float)[fine] / (4.0 / 3.0 * math.pi * fr**3)

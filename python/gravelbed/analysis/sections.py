@@ -43,14 +43,14 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, is_dataclass
-from pathlib import Path
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
-from ..io.atomic import atomic_write
+from ..grains.classes import PAPER_CLASS_EDGES_MM, class_labels
+from ..io.tables import _jsonable
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..snapshot import Snapshot
@@ -62,14 +62,8 @@ __all__ = [
     "bed_geometry",
     "bed_surface",
     "profile",
-    "fine_fraction_profile",
-    "slab_profile",
-    "sphere_slab_volume",
-    "bulk_porosity",
     "circle_rect_area",
     "circle_disc_area",
-    "write_profile",
-    "read_profile",
 ]
 
 CLASSIFY_BY = ("sphere", "section")
@@ -144,18 +138,6 @@ def circle_disc_area(cx, cy, r, dx, dy, R) -> np.ndarray:
         k = (-dd + rr + RR) * (dd + rr - RR) * (dd - rr + RR) * (dd + rr + RR)
         out[lens] = rr * rr * np.arccos(c1) + RR * RR * np.arccos(c2) - 0.5 * np.sqrt(np.maximum(k, 0.0))
     return out
-
-
-def sphere_slab_volume(centre, radius, a, b) -> np.ndarray:
-    """Exact volume of the sphere (centre, radius) between the planes a <= s <= b (1-D coordinate; caps)."""
-    centre, radius, a, b = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (centre, radius, a, b)))
-    ua = np.clip(a - centre, -radius, radius)
-    ub = np.clip(b - centre, -radius, radius)
-
-    def F(u):  # volume of the sphere below centre + u
-        return math.pi * (radius * radius * u - u**3 / 3.0)
-
-    return np.maximum(F(ub) - F(ua), 0.0)
 
 
 # -------------------------------------------------------------------------------- bed geometry
@@ -411,93 +393,6 @@ def _pairs(s: np.ndarray, r: np.ndarray, planes: np.ndarray, lo=None, hi=None):
         yield sph, pl
 
 
-def _slab_pairs(s: np.ndarray, r: np.ndarray, edges: np.ndarray):
-    """(sphere, slab) index pairs for spheres overlapping slabs [edges[j], edges[j+1]] (edges ascending)."""
-    nslab = len(edges) - 1
-    j0 = np.clip(np.searchsorted(edges, s - r, side="right") - 1, 0, nslab)
-    j1 = np.clip(np.searchsorted(edges, s + r, side="left"), 0, nslab)
-    counts = np.maximum(j1 - j0, 0)
-    total = int(counts.sum())
-    sph = np.repeat(np.arange(len(s)), counts)
-    start = np.cumsum(counts) - counts
-    slab = np.repeat(j0, counts) + (np.arange(total) - np.repeat(start, counts))
-    return sph, slab
-
-
-def _slab_volumes(s: np.ndarray, r: np.ndarray, edges: np.ndarray, weights: np.ndarray | None = None):
-    """Exact solid volume in each slab [edges[j], edges[j+1]) (edges ascending), no lateral clipping."""
-    nslab = len(edges) - 1
-    sph, slab = _slab_pairs(s, r, edges)
-    if len(sph) == 0:
-        return np.zeros(nslab)
-    v = sphere_slab_volume(s[sph], r[sph], edges[slab], edges[slab + 1])
-    if weights is not None:
-        v = v * weights[sph]
-    return np.bincount(slab, weights=v, minlength=nslab)[:nslab]
-
-
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
-
-
-def _lateral_region(geom: BedGeometry, margin: float = 0.0):
-    """Horizontal region of the bed shrunk by ``margin``: ("rect", x0, x1, y0, y1) or ("disc", cx, cy, R)."""
-    if geom.kind == "cylinder":
-        R = geom.radius - margin
-        if not R > 0:
-            raise SectionsError(f"wall_margin: {margin} m must be < the cylinder radius {geom.radius} m")
-        return ("disc", geom.center[0], geom.center[1], R), math.pi * R * R
-    # no wall, no margin across a periodic axis: the whole period, unclipped (see _clip_bounds)
-    mx = 0.0 if geom.periodic[0] else margin
-    my = 0.0 if geom.periodic[1] else margin
-    x0, x1 = geom.lo[0] + mx, geom.hi[0] - mx
-    y0, y1 = geom.lo[1] + my, geom.hi[1] - my
-    if not (x1 > x0 and y1 > y0):
-        raise SectionsError(f"wall_margin: {margin} m leaves no region inside the box")
-    area = (x1 - x0) * (y1 - y0)
-    x0, x1 = _clip_bounds(geom, 0, x0, x1)
-    y0, y1 = _clip_bounds(geom, 1, y0, y1)
-    return ("rect", x0, x1, y0, y1), area
-
-
-def _lateral_area(lat, cx, cy, rho):
-    if lat[0] == "disc":
-        return circle_disc_area(cx, cy, rho, lat[1], lat[2], lat[3])
-    return circle_rect_area(cx, cy, rho, lat[1], lat[2], lat[3], lat[4])
-
-
-def _clipped_slab_volumes(pos, rad, edges, lat, weights=None):
-    """Solid volume in each slab of ``edges`` inside the horizontal region ``lat``.
-
-    Exact (closed form) for grains wholly inside the region; 24-point Gauss-Legendre quadrature over height
-    of the exact clipped circle areas for the grains crossing its side boundary.
-    """
-    x, y, z = pos[:, 0], pos[:, 1], pos[:, 2]
-    if lat[0] == "disc":
-        dist = np.hypot(x - lat[1], y - lat[2])
-        inside = dist + rad <= lat[3]
-        outside = dist - rad >= lat[3]
-    else:
-        _, x0, x1, y0, y1 = lat
-        inside = (x - rad >= x0) & (x + rad <= x1) & (y - rad >= y0) & (y + rad <= y1)
-        outside = (x + rad <= x0) | (x - rad >= x1) | (y + rad <= y0) | (y - rad >= y1)
-    w = np.ones(len(rad)) if weights is None else np.asarray(weights, float)
-    out = _slab_volumes(z[inside], rad[inside], edges, w[inside])
-    cross = np.nonzero(~inside & ~outside)[0]
-    if len(cross):
-        sph, slab = _slab_pairs(z[cross], rad[cross], edges)
-        if len(sph):
-            i = cross[sph]
-            r = rad[i]
-            a = np.maximum(edges[slab], z[i] - r)
-            b = np.minimum(edges[slab + 1], z[i] + r)
-            zq = 0.5 * (a + b)[:, None] + 0.5 * (b - a)[:, None] * _GL_X[None, :]
-            rho = np.sqrt(np.maximum(r[:, None] ** 2 - (zq - z[i][:, None]) ** 2, 0.0))
-            A = _lateral_area(lat, x[i][:, None], y[i][:, None], rho)
-            v = 0.5 * (b - a) * (A * _GL_W[None, :]).sum(axis=1) * w[i]
-            out = out + np.bincount(slab, weights=v, minlength=len(edges) - 1)[: len(edges) - 1]
-    return out
-
-
 def _class_index(d_mm: np.ndarray, edges_mm: np.ndarray) -> np.ndarray:
     """Class j (0-based) with edges[j-1] <= d < edges[j] (eq. 8)."""
     return np.searchsorted(edges_mm, d_mm, side="right")
@@ -662,21 +557,13 @@ def _solid_areas(pos, rad, p, ax, rect, disc, d_mm, edges, classify_by):
     return As, nk[inv], cls
 
 
-def class_labels(edges_mm: Sequence[float]) -> list[str]:
-    e = list(edges_mm)
-    labels = [f"d < {e[0]:g} mm"]
-    labels += [f"{a:g} <= d < {b:g} mm" for a, b in zip(e[:-1], e[1:], strict=True)]
-    labels.append(f"d >= {e[-1]:g} mm")
-    return labels
-
-
 def profile(
     snapshot: Snapshot,
     axis: str = "z",
     planes: int | None = None,
     positions: Sequence[float] | np.ndarray | None = None,
     classify_by: str | Sequence[str] = "sphere",
-    class_edges_mm: Sequence[float] = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0),
+    class_edges_mm: Sequence[float] = PAPER_CLASS_EDGES_MM,
     fines_mm: float = 2.0,
     surface: float | str = "auto",
     surface_window: float | None = None,
@@ -754,265 +641,9 @@ def profile(
     return df
 
 
-def fine_fraction_profile(
-    snapshot: Snapshot,
-    axis: str = "z",
-    planes: int | None = None,
-    positions=None,
-    fines_mm: float = 2.0,
-    classify_by: str = "sphere",
-    mode: str = "planar",
-    **kw,
-) -> pd.DataFrame:
-    """Fine-sediment fraction profile: columns location, fine (and porosity).
-
-    mode="planar": area fraction of fines among the solid in each plane (eq. 10 with one edge at
-    ``fines_mm``); mode="slab" (z only): exact volume fraction of fines among the solid in ``planes`` equal
-    slabs (what a freeze-core or layer sample measures, e.g. the paper's Figure 9 comparison with Gibson et
-    al.).
-    """
-    if mode == "planar":
-        df = profile(snapshot, axis, planes, positions, classify_by, (fines_mm,), fines_mm, **kw)
-        out = df[["axis", "plane", "location", "porosity"]].copy()
-        out["fine"] = df[f"fine_{classify_by}"]
-        out.attrs = df.attrs
-        return out
-    if mode == "slab":
-        if axis != "z":
-            raise SectionsError(f"axis: {axis!r} is not allowed with mode='slab' (allowed: 'z')")
-        return slab_profile(snapshot, slabs=planes or 50, fines_mm=fines_mm, **kw)
-    raise SectionsError(f"mode: {mode!r} is not allowed (allowed: 'planar', 'slab')")
-
-
-def slab_profile(
-    snapshot: Snapshot,
-    slabs: int = 50,
-    edges: Sequence[float] | None = None,
-    fines_mm: float = 2.0,
-    surface: float | str = "auto",
-    surface_window: float | None = None,
-    wall_margin: float = 0.0,
-) -> pd.DataFrame:
-    """Exact volumetric porosity and fine fraction of horizontal slabs (closed-form sphere/slab volumes).
-
-    The slab volume is footprint area x thickness; grains poking through a side wall count with the part
-    inside (see :func:`_clipped_slab_volumes`). Default slabs: ``slabs`` equal slabs from the floor to the
-    bed surface. ``wall_margin`` (m) keeps the slabs that far from the side walls (as in
-    :func:`bulk_porosity`; 0 = the whole footprint).
-    """
-    pos, rad = _check_snapshot(snapshot)
-    geom = bed_geometry(snapshot, surface=surface, surface_window=surface_window)
-    if edges is None:
-        if isinstance(slabs, bool) or not isinstance(slabs, (int, np.integer)) or slabs < 1:
-            raise SectionsError(f"slabs: {slabs!r} must be an integer >= 1")
-        e = np.linspace(geom.z_floor, geom.z_surface, slabs + 1)
-    else:
-        e = np.asarray(edges, dtype=float)
-        if e.size < 2 or (np.diff(e) <= 0).any():
-            raise SectionsError("edges: slab edges must be at least 2 strictly increasing heights (m)")
-    if not (np.isfinite(wall_margin) and wall_margin >= 0):
-        raise SectionsError(f"wall_margin: {wall_margin} must be >= 0 m")
-    lat, area = _lateral_region(geom, float(wall_margin))
-    pos = _wrap(pos, geom)
-    vs = _clipped_slab_volumes(pos, rad, e, lat)
-    fine = ((2e3 * rad) < fines_mm).astype(float)
-    vf = _clipped_slab_volumes(pos, rad, e, lat, weights=fine)
-    vol = area * np.diff(e)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        df = pd.DataFrame(
-            {
-                "axis": "z",
-                "slab": np.arange(len(e) - 1),
-                "z_lo": e[:-1],
-                "z_hi": e[1:],
-                "location": 0.5 * (e[:-1] + e[1:]),
-                "V_t": vol,
-                "V_s": vs,
-                "porosity": 1.0 - vs / vol,
-                "fine": np.where(vs > 0, vf / vs, np.nan),
-            }
-        )
-    df.attrs["gravelbed"] = {
-        "kind": "slab_profile",
-        "fines_mm": float(fines_mm),
-        "geometry": asdict(geom),
-        "provenance": _provenance(snapshot),
-    }
-    return df
-
-
-def bulk_porosity(
-    snapshot: Snapshot,
-    wall_margin: float | None = None,
-    top_margin: float | None = None,
-    bottom_margin: float | None = None,
-    surface: float | str = "auto",
-    surface_window: float | None = None,
-) -> dict[str, float]:
-    """Volumetric porosity of the bed region kept ``wall_margin`` from the side walls, ``bottom_margin``
-    above the floor and ``top_margin`` below the surface (defaults: 2 x the volume-weighted d50 each; 0
-    allowed). A periodic axis has no side walls: the region spans the whole period there (no margin), and
-    a grain straddling the seam counts once, whole.
-
-    Solid volume is exact for grains wholly inside the region laterally (closed-form slab volumes) and
-    computed by 24-point Gauss-Legendre quadrature of the exact clipped circle areas over height for the
-    grains crossing a side boundary (relative error < 1e-6 per such grain for smooth cases). Returns
-    porosity, solid and region volumes.
-    """
-    pos, rad = _check_snapshot(snapshot)
-    geom = bed_geometry(snapshot, surface=surface, surface_window=surface_window)
-    d50 = _d_volume(rad, 0.5)
-    wm = 2 * d50 if wall_margin is None else float(wall_margin)
-    tm = 2 * d50 if top_margin is None else float(top_margin)
-    bm = 2 * d50 if bottom_margin is None else float(bottom_margin)
-    for name, v in (("wall_margin", wm), ("top_margin", tm), ("bottom_margin", bm)):
-        if not (np.isfinite(v) and v >= 0):
-            raise SectionsError(f"{name}: {v} must be >= 0 m")
-    z0, z1 = geom.z_floor + bm, geom.z_surface - tm
-    if not z1 > z0:
-        raise SectionsError(
-            f"top_margin/bottom_margin: the region [{z0:.6g}, {z1:.6g}] m is empty "
-            f"(bed from {geom.z_floor:.6g} to surface {geom.z_surface:.6g} m)"
-        )
-    lat, area = _lateral_region(geom, wm)
-    vs = float(_clipped_slab_volumes(_wrap(pos, geom), rad, np.array([z0, z1]), lat)[0])
-    vt = area * (z1 - z0)
-    return {
-        "porosity": 1.0 - vs / vt,
-        "solid_volume": vs,
-        "region_volume": vt,
-        "z_lo": z0,
-        "z_hi": z1,
-        "wall_margin": wm,
-        "z_surface": geom.z_surface,
-    }
-
-
-# -------------------------------------------------------------------------------- I/O
-
-
-def _jsonable(o):
-    if is_dataclass(o):
-        return asdict(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, Path):
-        return str(o)
-    return str(o)
-
-
 def _provenance(snapshot) -> dict:
     prov = getattr(snapshot, "provenance", None) or {}
     try:
         return json.loads(json.dumps(prov, default=_jsonable))
     except (TypeError, ValueError):
         return {"unserialisable": str(prov)}
-
-
-def write_parquet(df: pd.DataFrame, path, meta: dict | None = None, key: str = "gravelbed") -> None:
-    """Write a DataFrame as Parquet with ``meta`` (default df.attrs[key]) as JSON under metadata key
-    ``key``."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    meta = df.attrs.get(key, {}) if meta is None else meta
-    plain = df.copy()
-    plain.attrs = {}
-    table = pa.Table.from_pandas(plain, preserve_index=False)
-    md = dict(table.schema.metadata or {})
-    md[key.encode()] = json.dumps(meta, default=_jsonable).encode()
-    table = table.replace_schema_metadata(md)
-    atomic_write(Path(path), lambda tmp: pq.write_table(table, tmp))
-
-
-def read_parquet(path, key: str = "gravelbed") -> tuple[pd.DataFrame, dict]:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    try:
-        table = pq.read_table(path)
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{path}: no such file") from None
-    except (pa.ArrowException, OSError, ValueError) as e:
-        raise ValueError(
-            f"{path}: not a readable Parquet table ({str(e).splitlines()[0] if str(e) else e})"
-        ) from None
-    md = table.schema.metadata or {}
-    try:
-        meta = json.loads(md[key.encode()]) if key.encode() in md else {}
-    except (ValueError, UnicodeDecodeError):
-        raise ValueError(f"{path}: the {key!r} metadata is not valid JSON") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"{path}: the {key!r} metadata is not a JSON object")
-    df = table.to_pandas()
-    df.attrs[key] = meta
-    return df, meta
-
-
-def write_profile(df: pd.DataFrame, path, csv: bool | None = None) -> list[Path]:
-    """Write a profile as Parquet (metadata under key ``gravelbed``) or CSV (+ ``<name>.meta.json``).
-
-    The format follows the suffix (.parquet / .csv) unless ``csv`` is given; ``csv=True`` with a .parquet
-    path writes both. Returns the paths written.
-    """
-    path = Path(path)
-    meta = df.attrs.get("gravelbed", {})
-    written = []
-    if path.suffix.lower() == ".csv":
-        targets = [("csv", path)]
-    else:
-        targets = [("parquet", path)]
-        if csv:
-            targets.append(("csv", path.with_suffix(".csv")))
-    for fmt, p in targets:
-        if fmt == "parquet":
-            write_parquet(df, p, meta)
-        else:
-            plain = df.copy()
-            plain.attrs = {}
-            atomic_write(p, lambda tmp, plain=plain: plain.to_csv(tmp, index=False))
-            mp = p.with_name(p.name + ".meta.json")
-            atomic_write(mp, lambda tmp: Path(tmp).write_text(json.dumps(meta, indent=1, default=_jsonable)))
-            written.append(mp)
-        written.append(p)
-    return written
-
-
-def read_profile(path) -> pd.DataFrame:
-    """Read a profile written by :func:`write_profile` (metadata in ``df.attrs['gravelbed']``)."""
-    path = Path(path)
-    if path.suffix.lower() == ".csv":
-        df = pd.read_csv(path)
-        mp = path.with_name(path.name + ".meta.json")
-        df.attrs["gravelbed"] = json.loads(mp.read_text()) if mp.exists() else {}
-        return df
-    df, _ = read_parquet(path)
-    return df
-
-
-def load_snapshot(path, container_from=None):
-    """Load a snapshot: HDF5 via Snapshot.load, or a LAMMPS/LIGGGHTS dump (``.dump``, ``.lammpstrj``,
-    ``dump.*``). ``container_from``: a scenario TOML whose container replaces the snapshot's (for a dump,
-    whose box bounds are otherwise taken as the container)."""
-    from .. import snapshot as snapmod
-
-    p = Path(path)
-    if not p.exists():
-        raise SectionsError(f"snapshot: {p} does not exist")
-    cont = None
-    if container_from is not None:
-        from ..scenario import load_scenario
-
-        cont = snapmod.Container.from_scenario(load_scenario(container_from).container)
-    name = p.name.lower()
-    if name.endswith((".dump", ".lammpstrj")) or name.startswith("dump"):
-        return snapmod.read_lammps_dump(p, container=cont)
-    snap = snapmod.Snapshot.load(p)
-    if cont is not None:
-        snap.container = cont
-        snap.check(f"{p} in the container of {container_from}")
-    return snap

@@ -86,7 +86,7 @@ def one_line_summaries() -> None:
 
 def _version(value: bool) -> None:
     if value:
-        from .. import __version__
+        from .._version import __version__
 
         print(f"gravelbed {__version__}")
         raise typer.Exit()

@@ -76,7 +76,9 @@ def export(
             fail("--model is for --format fortran|c (a surrogate model), not for snapshots")
         if default_location is not None:
             fail("--default-location is for --format fortran|c (a surrogate model), not for snapshots")
-        from ..snapshot import Snapshot, write_lammps_dump, write_vtk
+        from ..io.dump import write_lammps_dump
+        from ..io.vtk import write_vtk
+        from ..snapshot import Snapshot
 
         snap = Snapshot.load(source)
         (write_lammps_dump if fmt is ExportFormat.lammps_dump else write_vtk)(snap, output)
@@ -98,7 +100,8 @@ def import_(
     """Read a LAMMPS/LIGGGHTS dump into a snapshot."""
 
     def go():
-        from ..snapshot import Container, read_lammps_dump
+        from ..io.dump import read_lammps_dump
+        from ..snapshot import Container
 
         cont = None
         scn = None
@@ -123,7 +126,8 @@ def info(snapshot: Annotated[Path, typer.Argument(help="snapshot .h5")]) -> None
     def go():
         import numpy as np
 
-        from ..snapshot import Snapshot, bed_top, equivalent_bed_height
+        from ..analysis.bed import bed_top, equivalent_bed_height
+        from ..snapshot import Snapshot
 
         snap = Snapshot.load(snapshot)
         c = snap.container

@@ -109,7 +109,7 @@ def settle_lines(snap) -> list[str]:
 
 
 def _print_summary(snap, path: Path) -> None:
-    from ..snapshot import bed_top
+    from ..analysis.bed import bed_top
 
     phi, used, _ = porosity_with_margins(snap)
     por = f", interior porosity {phi:.4f} ({used} margins)" if phi is not None else ""

@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from ..grains.classes import PAPER_CLASS_EDGES_MM
 from ._app import app, fail, fail_with, guarded
 
 
@@ -23,7 +24,7 @@ def sections_cmd(
     ] = "sphere",
     class_edges: Annotated[
         str, typer.Option("--class-edges", help="class edges in mm, comma separated, increasing")
-    ] = "0.125,0.25,0.5,1,2,4,8,16",
+    ] = ",".join(f"{e:g}" for e in PAPER_CLASS_EDGES_MM),
     fines_mm: Annotated[float, typer.Option("--fines-mm", help="fines: d < this (mm)")] = 2.0,
     csv: Annotated[bool, typer.Option("--csv", help="also write a CSV next to the Parquet file")] = False,
     surface: Annotated[str, typer.Option("--surface", help="bed surface height in m, or auto")] = "auto",
@@ -37,7 +38,9 @@ def sections_cmd(
     """Porosity and grain-size fractions of cross-sections (paper eqs. 5-10), one row per plane."""
     import numpy as np
 
-    from ..analysis.sections import load_snapshot, profile, write_profile
+    from ..analysis.sections import profile
+    from ..io.load import load_snapshot
+    from ..io.tables import write_profile
 
     try:
         edges = [float(v) for v in class_edges.split(",") if v.strip()]
@@ -48,7 +51,13 @@ def sections_cmd(
     except ValueError:
         fail(f"--surface: {surface!r} must be 'auto' or a height in m")
     try:
-        snap = load_snapshot(snapshot, container_from)
+        cont = None
+        if container_from is not None:
+            from ..scenario import load_scenario
+            from ..snapshot import Container
+
+            cont = Container.from_scenario(load_scenario(container_from).container)
+        snap = load_snapshot(snapshot, cont, container_label=str(container_from))
         df = profile(
             snap,
             axis=axis,
@@ -88,12 +97,12 @@ def dataset_cmd(
 
     Several packings per regime (``--bridging A --bridging B``) go into the same tables, each row with the
     run_id of its packing, so that ``gravelbed train --split packing`` can hold whole packings out."""
-    from ..analysis import sections
+    from ..io.load import load_snapshot
     from ..learn.datasets import build_datasets
 
     try:
-        b = [sections.load_snapshot(f) for f in bridging]
-        p = [sections.load_snapshot(f) for f in percolation]
+        b = [load_snapshot(f) for f in bridging]
+        p = [load_snapshot(f) for f in percolation]
         paths = build_datasets(b, p, output, z_planes, x_planes, seed=seed, classify_by=classify_by)
     except (ValueError, OSError, KeyError) as e:
         fail_with(e)

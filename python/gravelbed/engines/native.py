@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..grains import distributions as _gsd
 from ..io.atomic import atomic_path, stale_temporaries
 from ..io.lock import output_lock

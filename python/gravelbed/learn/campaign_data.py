@@ -63,7 +63,7 @@ class CampaignData:
 
 def load_campaign(path: str | Path | None = None) -> CampaignData:
     """Read a campaign table (default: the shipped one); raises :class:`CampaignDataError`."""
-    from ..analysis.sections import read_parquet
+    from ..io.tables import read_parquet
 
     p = Path(path) if path is not None else shipped_path(SHIPPED_CAMPAIGN)
     try:

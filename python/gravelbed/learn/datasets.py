@@ -37,7 +37,10 @@ import numpy as np
 import pandas as pd
 
 from ..analysis import sections
+from ..grains.classes import C2_EDGE_MM
+from ..grains.classes import PAPER_CLASS_EDGES_MM as C1_EDGES_MM
 from ..io.atomic import atomic_write_text
+from ..io.tables import read_parquet, write_parquet
 
 __all__ = [
     "C1_EDGES_MM",
@@ -53,8 +56,6 @@ __all__ = [
     "run_id_of",
 ]
 
-C1_EDGES_MM = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
-C2_EDGE_MM = 2.0
 #: dataset number -> (classification, regime, axis), as numbered in the paper
 DATASETS = {
     1: (1, "bridging", "z"),
@@ -255,7 +256,7 @@ def build_datasets(
     for n in sorted(tables):
         df, meta = tables[n]
         p = outdir / f"dataset-{n}.parquet"
-        sections.write_parquet(df, p, meta)
+        write_parquet(df, p, meta)
         paths[n] = p
     index = {
         str(n): {
@@ -273,7 +274,7 @@ def load_dataset(path) -> tuple[pd.DataFrame, dict]:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"dataset: {path} does not exist")
-    df, meta = sections.read_parquet(path)
+    df, meta = read_parquet(path)
     if not meta:
         raise ValueError(f"dataset: {path} has no 'gravelbed' metadata (not written by gravelbed.datasets)")
     return df, meta

@@ -23,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from ..grains.classes import PAPER_CLASS_EDGES_MM  # noqa: E402
 from .save import save_figure  # noqa: E402
 
 __all__ = [
@@ -168,9 +169,7 @@ def plot_gsd_curves(
     if not cols:
         raise ValueError("profile: has no fraction columns (f1_<classify_by>.., f1..f9 or fine/coarse)")
     if edges is None or len(edges) != len(cols) - 1:
-        from ..learn.datasets import C1_EDGES_MM
-
-        edges = list(C1_EDGES_MM)[: len(cols) - 1]
+        edges = list(PAPER_CLASS_EDGES_MM)[: len(cols) - 1]
     if planes is None:
         planes = np.linspace(0, len(prof) - 1, min(n_curves, len(prof))).round().astype(int)
     planes = list(planes)
@@ -210,7 +209,7 @@ def plot_gsd_curves(
 def plot_classify_by(
     snapshot,
     planes: int = 200,
-    class_edges_mm: Sequence[float] = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0),
+    class_edges_mm: Sequence[float] = PAPER_CLASS_EDGES_MM,
     fines_mm: float = 2.0,
     title: str | None = None,
 ):
@@ -319,10 +318,10 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
 
 def read_table(path: Path) -> pd.DataFrame:
     """A profile or dataset table (.parquet or .csv) for the figures; ValueError naming the file if not."""
-    from ..analysis import sections
+    from ..io.tables import read_profile
 
     if not path.exists():
         raise ValueError(f"profile: {path} does not exist")
     if path.suffix.lower() not in (".parquet", ".csv"):
         raise ValueError(f"profile: {path.name!r} must be a .parquet or .csv profile/dataset")
-    return sections.read_profile(path)
+    return read_profile(path)

@@ -64,13 +64,13 @@ def measure_porosity(snap, margin: float) -> float:
     :func:`gravelbed.snapshot.interior_porosity` (top of the highest grain as the surface). Raises
     ValueError when the bed is too small for that margin."""
     try:
-        from ..analysis.sections import bulk_porosity
+        from ..analysis.slabs import bulk_porosity
     except ImportError:
         bulk_porosity = None
     if bulk_porosity is not None:
         r = bulk_porosity(snap, wall_margin=margin, top_margin=margin, bottom_margin=margin)
         return float(r["porosity"])
-    from ..snapshot import interior_porosity
+    from ..analysis.bed import interior_porosity
 
     return interior_porosity(snap, margin=margin)
 
@@ -97,7 +97,7 @@ def draw(snap, path: Path, porosity: float | None = None) -> None:
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    from ..snapshot import bed_top
+    from ..analysis.bed import bed_top
 
     mm = 1000.0
     p, r = snap.positions * mm, snap.radii * mm

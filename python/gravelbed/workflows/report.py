@@ -305,7 +305,7 @@ def build_report(
 ) -> str:
     """The HTML page (a str) for ``samples`` and their ``results``
     (:func:`gravelbed.porosity.sample_results`). ``log(msg)`` is told of each sample drawn."""
-    from gravelbed import __version__
+    from .._version import __version__
 
     settings = settings or {}
     title = title or f"Grain size and porosity of {len(results)} sample{'s' if len(results) != 1 else ''}"

@@ -42,10 +42,10 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from .. import __version__
+from .._version import __version__
 from ..io.atomic import atomic_write, atomic_write_text
 from ..io.hashing import file_sha256, json_sha256
-from ._examples import examples_dir
+from ..io.paths import examples_dir
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..progress import Progress
@@ -395,6 +395,8 @@ def _n_grains(path: Path) -> int:
 
 def _sections_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
     from ..analysis import sections
+    from ..analysis.slabs import slab_profile
+    from ..io.tables import write_profile
     from ..learn.datasets import C1_EDGES_MM, C2_EDGE_MM
     from ..snapshot import Snapshot
 
@@ -416,9 +418,9 @@ def _sections_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
                     class_edges_mm=C1_EDGES_MM,
                     fines_mm=C2_EDGE_MM,
                 )
-                sections.write_profile(df, folder / f"profile_{regime}_{axis}.parquet")
-            slabs = sections.slab_profile(snap, slabs=st.fig9_slabs, fines_mm=C2_EDGE_MM)
-            sections.write_profile(slabs, folder / f"slabs_{regime}.parquet")
+                write_profile(df, folder / f"profile_{regime}_{axis}.parquet")
+            slabs = slab_profile(snap, slabs=st.fig9_slabs, fines_mm=C2_EDGE_MM)
+            write_profile(slabs, folder / f"slabs_{regime}.parquet")
             geom = slabs.attrs["gravelbed"]["geometry"]
             info[regime] = {
                 "n_grains": len(snap),
@@ -476,7 +478,7 @@ def _datasets_stage(pipe: _Pipeline, snaps: dict[str, Path], st: ReproduceSettin
 
 def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
     from .. import surrogate
-    from ..analysis import sections
+    from ..io.tables import write_parquet
 
     outputs = ["model.json", "report.json", "predictions.parquet"]
 
@@ -509,7 +511,7 @@ def _fnn_stage(pipe: _Pipeline, n: int, dataset: Path, st: ReproduceSettings) ->
                 "split": df["split"].astype(str).to_numpy(),
             }
         )
-        sections.write_parquet(pred, folder / "predictions.parquet", {"dataset": n, "axis": meta["axis"]})
+        write_parquet(pred, folder / "predictions.parquet", {"dataset": n, "axis": meta["axis"]})
         return {"test": rep["test"], "train": rep["train"], "n_iter": est.n_iter_}
 
     inputs = {
@@ -708,7 +710,7 @@ def _report_stage(
     fnn: dict[int, StageResult],
     st: ReproduceSettings,
 ) -> StageResult:
-    from ..analysis import sections
+    from ..io.tables import read_parquet, read_profile
     from ..learn.datasets import DATASETS, load_dataset
 
     outdir = pipe.outdir
@@ -716,9 +718,9 @@ def _report_stage(
     outputs = ["tables.md", "baselines.csv", "summary.json", *figs]
 
     def run(folder: Path) -> dict[str, Any]:
-        prof = {r: sections.read_profile(sec.folder / f"profile_{r}_z.parquet") for r in REGIMES}
-        slabs = {r: sections.read_profile(sec.folder / f"slabs_{r}.parquet") for r in REGIMES}
-        preds = {n: sections.read_parquet(fnn[n].folder / "predictions.parquet")[0] for n in DATASETS}
+        prof = {r: read_profile(sec.folder / f"profile_{r}_z.parquet") for r in REGIMES}
+        slabs = {r: read_profile(sec.folder / f"slabs_{r}.parquet") for r in REGIMES}
+        preds = {n: read_parquet(fnn[n].folder / "predictions.parquet")[0] for n in DATASETS}
         scores, meta = {}, {}
         for n in DATASETS:
             rep = json.loads((fnn[n].folder / "report.json").read_text(encoding="utf-8"))

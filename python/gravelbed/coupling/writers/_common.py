@@ -8,7 +8,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ... import __version__
+from ..._version import __version__
 from ..layers import LayeredBed, LayerPorosity
 
 #: the text of each file a writer produces, by role: ``main`` is the file asked for, the others go beside it

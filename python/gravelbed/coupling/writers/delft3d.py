@@ -4,7 +4,7 @@ checked against ``rdmorlyr.f90`` (``rdmorlyr``, ``rdinimorlyr``) and ``bedcompos
 
 from __future__ import annotations
 
-from ... import __version__
+from ..._version import __version__
 from ..layers import LayeredBed, LayerPorosity
 from ._common import ModelFiles, Writer, fmt, header_lines, real
 

@@ -38,7 +38,7 @@ def peer_provenance(engine: str, scenario, snap, text: str, dt: float, **extra) 
     script, command, ranks, ...)."""
     import datetime as _dt
 
-    from ... import __version__
+    from ..._version import __version__
 
     loops = parse_loop_times(text)
     prov = {
@@ -74,9 +74,10 @@ def run_peer(
     progress, read the dump back into a Snapshot."""
     import json
 
+    from ...io.dump import read_lammps_dump
     from ...progress import NullProgress, planned_time
     from ...scenario import ScenarioError
-    from ...snapshot import Container, Snapshot, read_lammps_dump
+    from ...snapshot import Container, Snapshot
 
     problems = scenario.cross_check()
     if problems:

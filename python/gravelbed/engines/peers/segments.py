@@ -138,7 +138,7 @@ class SegmentedRun:
     # ---------------------------------------------------------------- segments
     def flush(self) -> None:
         """Run one segment: create the pending grains, run the body, write restart and dump."""
-        from ...snapshot import read_lammps_dump
+        from ...io.dump import read_lammps_dump
 
         k = self.k
         L = [f"# gravelbed -> {self.engine} segment {k}", *self.setup_lines(k)]
@@ -198,9 +198,10 @@ def run_segmented(
     final Snapshot (saved in ``outdir``) with every segment's script in its provenance. ``resume=True``
     returns the finished snapshot of the same scenario and engine in ``outdir`` if there is one."""
 
+    from ...io.dump import read_lammps_dump
     from ...progress import NullProgress, planned_time
     from ...scenario import InsertStage
-    from ...snapshot import Container, Snapshot, read_lammps_dump
+    from ...snapshot import Container, Snapshot
     from .. import native
 
     out = Path(outdir)

@@ -227,7 +227,7 @@ def coordination(pos: np.ndarray, rad: np.ndarray, inside: np.ndarray, tol: floa
 def measure(snapshot, design: Design, point: dict, d_max: float, d_min: float) -> tuple[dict, pd.DataFrame]:
     """Bulk interior porosity, slab spread, coordination and GSD descriptors of a packed bed, and its
     interior depth profile (slabs ½ D50 thick from the floor to the surface, wall zone excluded)."""
-    from ...analysis.sections import bulk_porosity, slab_profile
+    from ...analysis.slabs import bulk_porosity, slab_profile
 
     box = design.box
     d50 = design.reference.d50
@@ -393,7 +393,7 @@ def run_packing(task: PackingTask, retry_failed: bool = False) -> dict:
     scn = scn.model_copy(update={"simulation": scn.simulation.model_copy(update={"threads": task.threads})})
     gsd = scn.stages[0].gsd
     dmax, dmin = gsd_d_max(gsd), gsd_d_min(gsd)
-    from ... import __version__
+    from ..._version import __version__
 
     row = {
         "packing_id": task.packing_id,
@@ -508,7 +508,7 @@ def _json_default(o):
 
 
 def _write_profile(folder: Path, prof: pd.DataFrame, task: PackingTask) -> None:
-    from ...analysis.sections import write_parquet
+    from ...io.tables import write_parquet
 
     prof = prof.copy()
     prof.insert(0, "packing_id", task.packing_id)

@@ -167,7 +167,7 @@ def _point_columns(p: Point, design) -> dict:
 
 
 def _prepare_outdir(loaded: LoadedDesign, out: Path, points: pd.DataFrame) -> None:
-    from ...analysis.sections import write_parquet
+    from ...io.tables import write_parquet
 
     dfile = out / "design.toml"
     if dfile.is_file():
@@ -390,7 +390,7 @@ def _run_dask(todo, scheduler, retry_failed, status, record, notify) -> None:
 def collect_tables(loaded: LoadedDesign, outdir: Path, tasks: list[PackingTask], points: pd.DataFrame):
     """campaign.parquet (a row per packing, ``status = pending`` where no result exists yet) and
     profiles.parquet from the result folders."""
-    from ...analysis.sections import read_parquet, write_parquet
+    from ...io.tables import read_parquet, write_parquet
 
     rows = []
     profs = []

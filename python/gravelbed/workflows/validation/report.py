@@ -47,7 +47,7 @@ import pandas as pd
 
 from ...analysis.metrics import scores
 from ...io.atomic import atomic_write, atomic_write_text
-from .._examples import examples_dir
+from ...io.paths import examples_dir
 
 __all__ = [
     "CASES",
@@ -305,7 +305,7 @@ def _provenance_md(ref: Reference) -> str:
 
 
 def _mcgeary_measures(snap, d_coarse: float) -> dict[str, float]:
-    from ...analysis.sections import bulk_porosity
+    from ...analysis.slabs import bulk_porosity
 
     interior = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=d_coarse)
     to_surface = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=0.0)
@@ -485,7 +485,7 @@ def validate_navaratnam(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Case-2: run (or reuse) the small flume window; bulk porosity against Run 1, profile reported."""
-    from ...analysis.sections import bulk_porosity, slab_profile
+    from ...analysis.slabs import bulk_porosity, slab_profile
     from ...scenario import load_scenario
 
     ref = load_reference("navaratnam", reference_directory)
@@ -565,7 +565,7 @@ def validate_navaratnam(
 
 
 def _gibson_profile(snap, slabs: int = 10) -> pd.DataFrame:
-    from ...analysis.sections import slab_profile
+    from ...analysis.slabs import slab_profile
 
     prof = slab_profile(snap, slabs=slabs, fines_mm=FINES_MM)
     z_s = prof.attrs["gravelbed"]["geometry"]["z_surface"]
