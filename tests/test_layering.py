@@ -217,3 +217,213 @@ def test_old_module_paths_warn_and_reexport(old, new, name):
         mod = importlib.import_module(old)
     assert any(issubclass(w.category, DeprecationWarning) for w in caught), old
     assert getattr(mod, name) is getattr(importlib.import_module(new), name)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# issue 14: the subpackages grains/, io/, analysis/ and the import paths they replaced
+
+#: old module path -> (new module path, a public name both must give as the same object)
+MOVED_MODULES = {
+    "gravelbed.gsd": ("gravelbed.grains.distributions", "LogNormalGSD"),
+    "gravelbed.grainsize": ("gravelbed.grains.sample", "GrainSizeSample"),
+    "gravelbed.predictors": ("gravelbed.grains.predictors", "PREDICTOR_INPUTS"),
+    "gravelbed.samples": ("gravelbed.io.samples", "read_samples"),
+    "gravelbed.infiltration": ("gravelbed.analysis.infiltration", "assess_regime"),
+    "gravelbed.metrics": ("gravelbed.analysis.metrics", "scores"),
+    "gravelbed.synthetic": ("gravelbed.analysis.synthetic", "lattice_packing"),
+    "gravelbed.sections": ("gravelbed.analysis.sections", "profile"),
+}
+#: names that left gravelbed.sections and gravelbed.snapshot for a module of their own
+MOVED_NAMES = {
+    ("gravelbed.sections", "slab_profile"): "gravelbed.analysis.slabs",
+    ("gravelbed.sections", "bulk_porosity"): "gravelbed.analysis.slabs",
+    ("gravelbed.sections", "sphere_slab_volume"): "gravelbed.analysis.slabs",
+    ("gravelbed.sections", "fine_fraction_profile"): "gravelbed.analysis.slabs",
+    ("gravelbed.sections", "write_parquet"): "gravelbed.io.tables",
+    ("gravelbed.sections", "read_parquet"): "gravelbed.io.tables",
+    ("gravelbed.sections", "write_profile"): "gravelbed.io.tables",
+    ("gravelbed.sections", "read_profile"): "gravelbed.io.tables",
+    ("gravelbed.sections", "class_labels"): "gravelbed.grains.classes",
+    ("gravelbed.snapshot", "read_lammps_dump"): "gravelbed.io.dump",
+    ("gravelbed.snapshot", "write_lammps_dump"): "gravelbed.io.dump",
+    ("gravelbed.snapshot", "write_vtk"): "gravelbed.io.vtk",
+    ("gravelbed.snapshot", "bed_top"): "gravelbed.analysis.bed",
+    ("gravelbed.snapshot", "interior_porosity"): "gravelbed.analysis.bed",
+    ("gravelbed.snapshot", "equivalent_bed_height"): "gravelbed.analysis.bed",
+}
+
+
+def _import_warned(name: str):
+    """Import ``name`` afresh (a shim is dropped from sys.modules first, so that its warning is raised again;
+    ``gravelbed.snapshot`` is a real module and is not: a second copy would give every class in it a twin);
+    returns (module, warnings caught)."""
+    import importlib
+    import warnings
+
+    if name != "gravelbed.snapshot":
+        sys.modules.pop(name, None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mod = importlib.import_module(name)
+    return mod, caught
+
+
+@pytest.mark.parametrize("old", sorted(MOVED_MODULES))
+def test_old_grains_io_analysis_paths_warn_and_reexport(old):
+    """A module path named in earlier docs stays one release as a shim: importing it warns (naming the new
+    path) and it gives the very objects of the new module."""
+    import importlib
+
+    new, name = MOVED_MODULES[old]
+    mod, caught = _import_warned(old)
+    dep = [w for w in caught if issubclass(w.category, DeprecationWarning)]
+    assert dep and new in str(dep[0].message), [str(w.message) for w in caught]
+    target = importlib.import_module(new)
+    assert getattr(mod, name) is getattr(target, name)
+    # every public name of the new module is still there under the old path
+    assert set(target.__all__) <= set(dir(mod))
+
+
+@pytest.mark.parametrize(("old", "name"), sorted(MOVED_NAMES))
+def test_names_that_left_sections_and_snapshot_still_resolve(old, name):
+    import importlib
+    import warnings
+
+    new = importlib.import_module(MOVED_NAMES[(old, name)])
+    mod, _ = _import_warned(old)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        obj = getattr(mod, name)
+    assert obj is getattr(new, name)
+    if old == "gravelbed.snapshot":  # the module itself stays; only the moved names warn, on access
+        assert any(issubclass(w.category, DeprecationWarning) for w in caught)
+
+
+def test_the_slim_snapshot_module_does_not_warn():
+    """``gravelbed.snapshot`` keeps Snapshot, Container and SnapshotError: importing it (in a fresh
+    interpreter) and using them warns nothing."""
+    res = _fresh(
+        "import json, warnings\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    from gravelbed.snapshot import Container, Snapshot, SnapshotError, __all__\n"
+        "print(json.dumps({'warned': [str(w.message) for w in caught if w.category is DeprecationWarning],\n"
+        "                  'all': sorted(__all__)}))\n"
+    )
+    assert res == {"warned": [], "all": ["Container", "Snapshot", "SnapshotError"]}
+
+
+def test_the_old_load_snapshot_keeps_its_scenario_argument(tmp_path):
+    """``gravelbed.sections.load_snapshot(path, container_from=TOML)`` works for one release; the new
+    :func:`gravelbed.io.load.load_snapshot` takes a Container and raises SnapshotError."""
+    from gravelbed.analysis.synthetic import lattice_packing
+    from gravelbed.io.load import load_snapshot
+    from gravelbed.scenario import load_scenario
+    from gravelbed.snapshot import Container, SnapshotError
+
+    scenario = ROOT / "examples" / "pour_uniform_small.toml"
+    box = Container.from_scenario(load_scenario(scenario).container)
+    snap = lattice_packing("sc", cells=(8, 8, 4), diameter=0.01)  # 0.08 x 0.08 x 0.04 m: inside the box
+    assert snap.container != box
+    path = tmp_path / "s.h5"
+    snap.save(path)
+    old, _ = _import_warned("gravelbed.sections")
+    assert old.load_snapshot(path, container_from=scenario).container == box
+    assert load_snapshot(path, box).container == box
+    with pytest.raises(SnapshotError, match="does not exist"):
+        load_snapshot(tmp_path / "missing.h5")
+
+
+def _module_level_imports() -> dict[str, set[str]]:
+    """The package's import graph at import time: module -> the gravelbed modules its body imports (imports
+    inside functions and under ``if TYPE_CHECKING`` are not run at import, so they are left out)."""
+    import ast
+
+    src = ROOT / "python"
+    files = {}
+    for f in (src / "gravelbed").rglob("*.py"):
+        if "data" in f.relative_to(src / "gravelbed").parts[:1]:
+            continue
+        parts = list(f.relative_to(src).with_suffix("").parts)
+        is_pkg = parts[-1] == "__init__"
+        files[".".join(parts[:-1] if is_pkg else parts)] = (f, is_pkg)
+    graph: dict[str, set[str]] = {}
+    for mod, (f, is_pkg) in files.items():
+        out: set[str] = set()
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        body = []
+        for node in tree.body:  # top level only, `try:`/`if` bodies included but not TYPE_CHECKING ones
+            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+                continue
+            body.extend(ast.walk(node) if isinstance(node, ast.If | ast.Try) else [node])
+        for node in body:
+            if isinstance(node, ast.Import):
+                out |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                base = base[: len(base) - (node.level - 1)] if node.level else []
+                m = ".".join([*base, node.module] if node.module else base) if node.level else node.module
+                out.add(m)
+                out |= {f"{m}.{a.name}" for a in node.names}
+        graph[mod] = {m for m in out if m in files and m != mod}
+    return graph
+
+
+def test_the_import_graph_has_no_cycle():
+    """No circle among the package's modules at import time (the architecture review, section 4: the layout
+    was checked for them); a cycle is reported with its members."""
+    graph = _module_level_imports()
+    assert {"gravelbed.analysis.sections", "gravelbed.io.tables", "gravelbed.snapshot"} <= set(graph)
+    assert "gravelbed.io.tables" in graph["gravelbed.analysis.sections"]  # the graph does see imports
+    state: dict[str, int] = {}
+
+    def visit(m: str, path: list[str]) -> None:
+        state[m] = 1
+        for n in sorted(graph[m]):
+            if state.get(n) == 1:
+                raise AssertionError("import cycle: " + " -> ".join([*path[path.index(n) :], n]))
+            if n not in state:
+                visit(n, [*path, n])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+
+
+def test_domain_modules_import_in_any_order_without_the_cli():
+    """Every non-CLI module imports first in a fresh interpreter (one per module, so no earlier import hides
+    an ordering problem) and none of them loads typer, rich or gravelbed.cli."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    mods = [m for m in _domain_modules() if m != "gravelbed._dem"]
+    check = (
+        "import importlib, json, sys, warnings\n"
+        "warnings.simplefilter('ignore')\n"
+        "importlib.import_module(sys.argv[1])\n"
+        "ui = [k for k in sys.modules if k.split('.')[0] in ('typer', 'rich', 'click')]\n"
+        "print(json.dumps(sorted(ui + [k for k in sys.modules if k.startswith('gravelbed.cli')])))"
+    )
+
+    def one(m: str) -> tuple[str, str | None]:
+        r = subprocess.run(
+            [sys.executable, "-c", check, m], capture_output=True, text=True, env=ENV, timeout=300
+        )
+        if r.returncode:
+            return m, (r.stderr.strip().splitlines() or [f"exit status {r.returncode}"])[-1]
+        loaded = json.loads(r.stdout.strip().splitlines()[-1])
+        return m, f"loads {loaded}" if loaded else None
+
+    with ThreadPoolExecutor(4) as pool:
+        bad = {m: why for m, why in pool.map(one, mods) if why}
+    assert len(mods) > 30
+    assert bad == {}, bad
+
+
+def test_version_leaf_matches_the_project():
+    import tomllib
+
+    from gravelbed import _version
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    assert gravelbed.__version__ == _version.__version__ == project["version"]

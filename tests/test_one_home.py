@@ -43,7 +43,8 @@ def test_fingerprint_ignores_threads_and_output_only():
 
 def test_the_committed_results_store_is_still_found_by_fingerprint(tmp_path):
     """Every folder of the shipped results store is named by the fingerprint of one packing the shipped
-    design plans (design-v2 plans every packing of design-v1): a changed digest would orphan the whole store."""
+    design plans (design-v2 plans every packing of design-v1): a changed digest would orphan the whole
+    store."""
     _, points = plan_campaign(load_design(CAMPAIGN / "design-v2.toml"), tmp_path)
     store = sorted(p.name for p in (CAMPAIGN / "results").iterdir() if p.is_dir())
     assert len(store) > 100
@@ -120,3 +121,38 @@ def test_old_atomic_paths_warn(module, name):
         mod = importlib.import_module(module)
         with pytest.warns(DeprecationWarning, match="atomic_path"):
             assert mod.atomic_write is atomic_path
+
+
+def test_the_paper_class_edges_have_one_home():
+    """Data-classification-1 and -2 edges live in gravelbed.grains.classes; the datasets, the surrogate, the
+    section profiles' default and the CLI's ``--class-edges`` default are that one value."""
+    import inspect
+
+    from gravelbed import plots, surrogate
+    from gravelbed.analysis import sections
+    from gravelbed.cli import sections as cli_sections
+    from gravelbed.grains import classes
+    from gravelbed.learn import datasets
+
+    assert classes.PAPER_CLASS_EDGES_MM == (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+    assert classes.C2_EDGE_MM == 2.0 and classes.C2_EDGE_MM in classes.PAPER_CLASS_EDGES_MM
+    assert surrogate.PAPER_CLASS_EDGES_MM is classes.PAPER_CLASS_EDGES_MM
+    assert datasets.C1_EDGES_MM is classes.PAPER_CLASS_EDGES_MM and datasets.C2_EDGE_MM == classes.C2_EDGE_MM
+    for fn in (sections.profile, plots.plot_classify_by):
+        assert inspect.signature(fn).parameters["class_edges_mm"].default is classes.PAPER_CLASS_EDGES_MM
+    cli_default = inspect.signature(cli_sections.sections_cmd).parameters["class_edges"].default
+    assert cli_default == "0.125,0.25,0.5,1,2,4,8,16"  # what --help shows, unchanged
+    assert classes.class_labels([2.0]) == ["d < 2 mm", "d >= 2 mm"]
+
+
+def test_examples_dir_is_the_repository_folder():
+    """reproduce and validation find the examples through io.paths.examples_dir, not by counting their own
+    parent folders (which changes when a module moves one level deeper)."""
+    from gravelbed.io.paths import examples_dir
+    from gravelbed.workflows import reproduce
+    from gravelbed.workflows.validation import report as validation
+
+    assert examples_dir() == ROOT / "examples"
+    assert (examples_dir() / "pour_uniform_small.toml").is_file()
+    assert validation.default_examples() == ROOT / "examples"
+    assert reproduce.examples_dir is examples_dir and validation.examples_dir is examples_dir

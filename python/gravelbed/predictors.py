@@ -1,0 +1,14 @@
+"""Deprecated import path, kept for one release: the empirical porosity predictors
+moved to :mod:`gravelbed.grains.predictors`.
+Importing this module warns and re-exports that module's public names."""
+
+import warnings
+
+from .grains.predictors import *  # noqa: F403
+from .grains.predictors import __all__  # noqa: F401
+
+warnings.warn(
+    "gravelbed.predictors is deprecated and will be removed: import gravelbed.grains.predictors",
+    DeprecationWarning,
+    stacklevel=2,
+)
