@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 
 from gravelbed.grains.descriptors import scale_free_descriptors
-from gravelbed.grainsize import GrainSizeSample
-from gravelbed.sections import write_parquet
+from gravelbed.grains.sample import GrainSizeSample
+from gravelbed.io.tables import write_parquet
 
 NOISE = 0.002
 

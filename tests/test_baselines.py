@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gravelbed import predictors as P
+from gravelbed.grains import predictors as P
 from gravelbed.learn import baselines as B
 from gravelbed.learn.portable import PAPER_CLASS_EDGES_MM
 from gravelbed.learn.toy import write_toy_dataset

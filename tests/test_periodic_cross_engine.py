@@ -4,7 +4,7 @@ and LAMMPS (``boundary p p f``) settles to the same interior porosity, within th
 
 All engines start from the same grain positions (the native insertion places them for the peers, over
 the whole period), then diverge chaotically: what must agree is the statistics of the packing. Interior
-porosity: :func:`gravelbed.snapshot.interior_porosity`, the exact solid fraction of the slab two largest
+porosity: :func:`gravelbed.analysis.bed.interior_porosity`, the exact solid fraction of the slab two largest
 diameters above the floor and below the top grain, over the whole period (no wall zone).
 
 Seed scatter, measured over seeds 1, 2, 3 on each engine (mpirun 2 for the peers):
@@ -30,9 +30,9 @@ import shutil
 
 import pytest
 
+from gravelbed.analysis.bed import interior_porosity
 from gravelbed.engines import peers
 from gravelbed.scenario import Scenario
-from gravelbed.snapshot import interior_porosity
 
 D = 0.006
 TOL = 0.007  # 3 sigma of the difference of two runs (see the module docstring)

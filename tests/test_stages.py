@@ -15,11 +15,11 @@ from pathlib import Path
 
 import pytest
 
-from gravelbed import __version__
+from gravelbed._version import __version__
+from gravelbed.analysis.synthetic import lattice_packing
 from gravelbed.engines import native
 from gravelbed.scenario import Scenario
 from gravelbed.snapshot import Snapshot
-from gravelbed.synthetic import lattice_packing
 from gravelbed.workflows import reproduce as R
 from gravelbed.workflows import stages
 

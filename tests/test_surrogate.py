@@ -8,6 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
+from gravelbed.analysis.metrics import coverage, rmse
 from gravelbed.io.hashing import file_sha256
 from gravelbed.learn.estimator import PorosityFNN
 from gravelbed.learn.evaluator import fold_network, folded_forward, mlp_forward
@@ -27,7 +28,6 @@ from gravelbed.learn.portable import (
 )
 from gravelbed.learn.toy import toy_dataset, toy_porosity, write_toy_dataset
 from gravelbed.learn.training import train_dataset
-from gravelbed.metrics import coverage, rmse
 
 pytestmark = pytest.mark.filterwarnings("ignore::gravelbed.learn.portable.OutOfTrainingRangeWarning")
 

@@ -15,7 +15,7 @@ The package imports nothing heavy at start-up; these are loaded on first use:
 
 from typing import Any
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 _LAZY = {
     "predict_porosity": "gravelbed.learn.portable",
@@ -24,8 +24,8 @@ _LAZY = {
     "porosity_from_files": "gravelbed.workflows.sample_porosity",
     "porosity_table": "gravelbed.workflows.sample_porosity",
     "predict_samples": "gravelbed.workflows.sample_porosity",
-    "read_samples": "gravelbed.samples",
-    "GrainSizeSample": "gravelbed.grainsize",
+    "read_samples": "gravelbed.io.samples",
+    "GrainSizeSample": "gravelbed.grains.sample",
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .. import predictors as P
-from ..metrics import scores
+from ..analysis.metrics import scores
+from ..grains import predictors as P
 from .datasets import dataset_features, read_dataset
 from .estimator import PorosityFNN
 from .model_selection import split_indices

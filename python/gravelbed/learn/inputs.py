@@ -179,7 +179,7 @@ def check_factors(friction: float | None = None, protocol: str | None = None) ->
 
 
 def _is_sample(x) -> bool:
-    from ..grainsize import GrainSizeSample
+    from ..grains.sample import GrainSizeSample
 
     return isinstance(x, GrainSizeSample)
 

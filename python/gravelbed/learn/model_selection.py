@@ -53,7 +53,7 @@ def cv_hidden_sizes(
     """K-fold cross-validated test RMSE per hidden size (single networks, no calibration).
     Folds are whole groups (packings) when ``groups`` has ≥ n_splits distinct values.
     Returns a list of {"hidden", "rmse_mean", "rmse_std", "rmse_folds"}."""
-    from gravelbed.metrics import rmse
+    from ..analysis.metrics import rmse
 
     Xa = X.to_numpy(dtype=np.float64) if hasattr(X, "columns") else np.asarray(X, dtype=np.float64)
     names = [str(c) for c in X.columns] if hasattr(X, "columns") else None

@@ -113,7 +113,7 @@ class PhysicalBoundsWarning(UserWarning):
 
 def _gravelbed_version() -> str:
     try:
-        from gravelbed import __version__
+        from .._version import __version__
 
         return str(__version__)
     except Exception:  # pragma: no cover

@@ -30,7 +30,7 @@ __all__ = ["train_dataset", "evaluate_model"]
 
 def evaluate_model(model, df, meta: dict | None = None, rows=None) -> dict[str, Any]:
     """Scores (R, RMSE, MAE, n) and interval coverage of a model on dataset rows."""
-    from gravelbed.metrics import coverage, scores
+    from ..analysis.metrics import coverage, scores
 
     if isinstance(model, (str, os.PathLike)):
         model = load_model(model)

@@ -26,7 +26,7 @@ import pandas as pd  # noqa: E402
 from .save import save_figure  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..infiltration import InfiltrationProfile
+    from ..analysis.infiltration import InfiltrationProfile
 
 __all__ = ["fine_fraction_figure", "fnn_figure", "infiltration_profiles_figure"]
 
@@ -72,7 +72,7 @@ def fnn_figure(
     ``preds``: dataset number -> predictions (``location`` in m, ``porosity`` of the DEM, ``predicted``,
     ``split``); ``pairs``: one row per regime, ``(regime, (dataset, dataset))``; ``axis``: ``"z"`` (porosity
     on the horizontal axis, like Fig. 11) or ``"x"`` (Fig. 12)."""
-    from ..metrics import scores
+    from ..analysis.metrics import scores
 
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 4)

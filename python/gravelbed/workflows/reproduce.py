@@ -41,10 +41,10 @@ import numpy as np
 import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field
 
-from .. import __version__
+from .._version import __version__
 from ..io.atomic import atomic_write, atomic_write_text
 from ..io.hashing import file_sha256
-from ._examples import examples_dir
+from ..io.paths import examples_dir
 from .reproduce_tables import PAPER, PAPER_TABLES, baseline_rows, baselines_md, tables_text
 from .stages import StageResult, Stages, StageTimer, format_seconds, run_or_reuse
 
@@ -217,7 +217,9 @@ def _dem_stage(pipe: Stages, regime: str, scn, runs: Path | None) -> StageResult
 
 
 def _sections_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
-    from .. import sections
+    from ..analysis import sections
+    from ..analysis.slabs import slab_profile
+    from ..io.tables import write_profile
     from ..learn.datasets import C1_EDGES_MM, C2_EDGE_MM
     from ..snapshot import Snapshot
 
@@ -239,9 +241,9 @@ def _sections_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings)
                     class_edges_mm=C1_EDGES_MM,
                     fines_mm=C2_EDGE_MM,
                 )
-                sections.write_profile(df, folder / f"profile_{regime}_{axis}.parquet")
-            slabs = sections.slab_profile(snap, slabs=st.fig9_slabs, fines_mm=C2_EDGE_MM)
-            sections.write_profile(slabs, folder / f"slabs_{regime}.parquet")
+                write_profile(df, folder / f"profile_{regime}_{axis}.parquet")
+            slabs = slab_profile(snap, slabs=st.fig9_slabs, fines_mm=C2_EDGE_MM)
+            write_profile(slabs, folder / f"slabs_{regime}.parquet")
             geom = slabs.attrs["gravelbed"]["geometry"]
             info[regime] = {
                 "n_grains": len(snap),
@@ -298,7 +300,7 @@ def _datasets_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings)
 
 
 def _fnn_stage(pipe: Stages, n: int, dataset: Path, st: ReproduceSettings) -> StageResult:
-    from .. import sections
+    from ..io.tables import write_parquet
     from ..learn.datasets import dataset_features, read_dataset
     from ..learn.portable import OutOfTrainingRangeWarning
     from ..learn.training import train_dataset
@@ -334,7 +336,7 @@ def _fnn_stage(pipe: Stages, n: int, dataset: Path, st: ReproduceSettings) -> St
                 "split": df["split"].astype(str).to_numpy(),
             }
         )
-        sections.write_parquet(pred, folder / "predictions.parquet", {"dataset": n, "axis": meta["axis"]})
+        write_parquet(pred, folder / "predictions.parquet", {"dataset": n, "axis": meta["axis"]})
         return {"test": rep["test"], "train": rep["train"], "n_iter": est.n_iter_}
 
     inputs = {
@@ -361,7 +363,7 @@ def _report_stage(
     fnn: dict[int, StageResult],
     st: ReproduceSettings,
 ) -> StageResult:
-    from .. import sections
+    from ..io.tables import read_parquet, read_profile
     from ..learn.datasets import DATASETS, load_dataset
     from ..plots.paper import fine_fraction_figure, fnn_figure
 
@@ -370,9 +372,9 @@ def _report_stage(
     outputs = ["tables.md", "baselines.csv", "summary.json", *figs]
 
     def run(folder: Path) -> dict[str, Any]:
-        prof = {r: sections.read_profile(sec.folder / f"profile_{r}_z.parquet") for r in REGIMES}
-        slabs = {r: sections.read_profile(sec.folder / f"slabs_{r}.parquet") for r in REGIMES}
-        preds = {n: sections.read_parquet(fnn[n].folder / "predictions.parquet")[0] for n in DATASETS}
+        prof = {r: read_profile(sec.folder / f"profile_{r}_z.parquet") for r in REGIMES}
+        slabs = {r: read_profile(sec.folder / f"slabs_{r}.parquet") for r in REGIMES}
+        preds = {n: read_parquet(fnn[n].folder / "predictions.parquet")[0] for n in DATASETS}
         scores, meta = {}, {}
         for n in DATASETS:
             rep = json.loads((fnn[n].folder / "report.json").read_text(encoding="utf-8"))

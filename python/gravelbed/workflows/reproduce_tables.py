@@ -81,8 +81,8 @@ def baseline_rows(datasets_dir: Path, fnn: dict[int, StageResult]) -> list[dict[
 def _nearest_plane(path: Path) -> dict[str, Any]:
     """Scores of copying the porosity of the nearest training plane to each test plane (no grain sizes):
     what a random split of planes gives away to a model that only memorises."""
+    from ..analysis.metrics import scores
     from ..learn.datasets import load_dataset
-    from ..metrics import scores
 
     df, _ = load_dataset(path)
     tr, te = df[df["split"] == "train"], df[df["split"] == "test"]

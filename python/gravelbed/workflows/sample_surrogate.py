@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..grainsize import GrainSizeSample
+from ..grains.sample import GrainSizeSample
 from .sample_rows import SHIPPED, _num, _physical_flag, _row, resolve_model
 
 __all__ = ["default_location", "surrogate_inputs", "surrogate_rows"]

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import __version__
+from .._version import __version__
 from ..io.atomic import atomic_write, atomic_write_text
 from ..io.hashing import file_sha256, json_sha256
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ...grains.descriptors import PSI_EDGES
-from ...grainsize import FRACTION_SUM_TOL as GSD_SUM_TOL
+from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...io.hashing import file_sha256
 from ...learn import portable  # default_location: looked up at call time, its one home
 from ...learn.evaluator import fold_network

@@ -157,7 +157,7 @@ def gravity_and_buoyancy(scenario) -> tuple[float, tuple[float, float, float], l
 
 def final_dump_commands(dump_name: str) -> list[str]:
     """The last commands of every peer script: dump the final state in the columns that
-    :func:`gravelbed.snapshot.read_lammps_dump` reads back, then print the marker that tells the
+    :func:`gravelbed.io.dump.read_lammps_dump` reads back, then print the marker that tells the
     driver the run completed (a crash or early exit never prints it)."""
     return [
         f"write_dump all custom {dump_name} id type x y z vx vy vz omegax omegay omegaz radius mass",

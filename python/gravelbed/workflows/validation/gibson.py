@@ -31,7 +31,7 @@ GIBSON_SCENARIOS = {
 
 
 def _gibson_profile(snap, slabs: int = 10) -> pd.DataFrame:
-    from ...sections import slab_profile
+    from ...analysis.slabs import slab_profile
 
     prof = slab_profile(snap, slabs=slabs, fines_mm=FINES_MM)
     z_s = prof.attrs["gravelbed"]["geometry"]["z_surface"]

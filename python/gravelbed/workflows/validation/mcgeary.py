@@ -186,7 +186,7 @@ def mcgeary_scenario(
 
 
 def _mcgeary_measures(snap, d_coarse: float) -> dict[str, float]:
-    from ...sections import bulk_porosity
+    from ...analysis.slabs import bulk_porosity
 
     interior = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=d_coarse)
     to_surface = bulk_porosity(snap, wall_margin=d_coarse, bottom_margin=d_coarse, top_margin=0.0)

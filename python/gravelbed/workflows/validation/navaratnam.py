@@ -31,8 +31,8 @@ def validate_navaratnam(
     reference_directory: Path | None = None,
 ) -> CaseResult:
     """Case-2: run (or reuse) the small flume window; bulk porosity against Run 1, profile reported."""
+    from ...analysis.slabs import bulk_porosity, slab_profile
     from ...scenario import load_scenario
-    from ...sections import bulk_porosity, slab_profile
 
     ref = load_reference("navaratnam", reference_directory)
     table = ref.require_table()

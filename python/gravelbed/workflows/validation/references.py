@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...metrics import scores
+from ...analysis.metrics import scores
 
 __all__ = [
     "CASES",

@@ -26,8 +26,8 @@ Measured quantity per case (justified in docs/validation.md):
 * Gibson: fine fraction (volume = mass, one density) of 10 equal horizontal slabs from the floor to the
   bed surface (Bui et al. reduced their profiles to 10 points); fines = grains finer than 2 mm.
 
-Scores: R, RMSE, MAE (eqs. 24-26, :mod:`gravelbed.metrics`) of simulated (x) vs measured (y), next to the
-paper's own values. Runs are reused when a ``snapshot.h5`` under the output's ``runs/`` folder or a
+Scores: R, RMSE, MAE (eqs. 24-26, :mod:`gravelbed.analysis.metrics`) of simulated (x) vs measured (y), next
+to the paper's own values. Runs are reused when a ``snapshot.h5`` under the output's ``runs/`` folder or a
 ``--runs`` folder was written by a scenario with the same fingerprint
 (:meth:`gravelbed.scenario.Scenario.fingerprint`); otherwise the scenario is run natively
 (:func:`gravelbed.workflows.stages.run_or_reuse`).
@@ -46,7 +46,7 @@ from pathlib import Path
 import pandas as pd
 
 from ...io.atomic import atomic_write_text
-from .._examples import examples_dir
+from ...io.paths import examples_dir
 from ..stages import find_snapshot, run_or_reuse
 from ._shared import CaseResult, md_table, write_csv
 from ._shared import fmt as _fmt  # noqa: F401  (the CLI's number format, importable from here as before)
