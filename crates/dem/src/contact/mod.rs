@@ -4,6 +4,12 @@
 //! `vr = v_i - v_j`; the contact radius of i is c_i = R_i - dn/2; the relative tangential
 //! velocity at the contact point is vt - (c_i w_i + c_j w_j) x en; the torque on i from the
 //! tangential force Ft is -c_i (en x Ft), on j -c_j (en x Ft).
+//!
+//! Both contact kinds enter the law through one [`ContactInput`], built by
+//! [`ContactInput::pair`] (two spheres) or [`ContactInput::wall`] (a sphere and a wall of
+//! infinite radius and mass), as LAMMPS `GranularModel::check_contact` sets up the pair, wall
+//! and region cases in one place. The passes compile the law once per rolling model and
+//! history switch ([`ContactSettings::fixed`], [`ROLL_NONE`], [`ROLL_CDT`], [`ROLL_EPSD`]).
 
 pub mod normal;
 pub mod rolling;
@@ -56,6 +62,50 @@ pub struct ContactSettings {
     pub update_history: bool,
 }
 
+/// Compile-time rolling model of the monomorphised passes: none (see [`ContactSettings::fixed`]).
+pub const ROLL_NONE: u8 = 0;
+/// Compile-time rolling model: `cdt`.
+pub const ROLL_CDT: u8 = 1;
+/// Compile-time rolling model: `epsd`.
+pub const ROLL_EPSD: u8 = 2;
+
+impl ContactSettings {
+    /// These settings with the rolling model and the history switch taken from the constants
+    /// of a monomorphised pass (ROLL: [`ROLL_NONE`], [`ROLL_CDT`] or [`ROLL_EPSD`]; UPDATE: the
+    /// history switch), so that the contact law inlined there has no run-time branch on them.
+    /// They must be the values of `self`; the other fields are kept.
+    #[inline(always)]
+    pub fn fixed<const ROLL: u8, const UPDATE: bool>(self) -> Self {
+        ContactSettings {
+            rolling: match ROLL {
+                ROLL_NONE => RollingModel::None,
+                ROLL_CDT => RollingModel::Cdt,
+                _ => RollingModel::Epsd,
+            },
+            update_history: UPDATE,
+            ..self
+        }
+    }
+}
+
+/// One sphere's side of a contact: radius, mass, velocity and angular velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sphere {
+    /// Radius, m.
+    pub r: f64,
+    /// Mass, kg.
+    pub m: f64,
+    /// Velocity, m/s.
+    pub v: [f64; 3],
+    /// Angular velocity, rad/s.
+    pub w: [f64; 3],
+}
+
+#[inline(always)]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
 /// Geometry and kinematics of one contact (j may be a wall: c_j = 0, w_j = 0).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactInput {
@@ -81,6 +131,61 @@ pub struct ContactInput {
     pub r_inertia: f64,
     /// Lever arm of the cdt torque (R* for particles, c_i for walls).
     pub roll_lever: f64,
+}
+
+impl ContactInput {
+    /// Contact of sphere i with sphere j: `en` the unit normal from j to i, `delta` the overlap
+    /// r_i + r_j - |x_i - x_j| > 0 (m). R* = r_i r_j / (r_i + r_j), m* = m_i m_j / (m_i + m_j);
+    /// the cdt lever is R*. `epsd_inertia`: fill the epsd rolling inertia
+    /// 1.4 a b / (a + b), a = m_i r_i^2, b = m_j r_j^2 (0 otherwise: only epsd reads it).
+    #[inline(always)]
+    pub fn pair(en: [f64; 3], delta: f64, i: &Sphere, j: &Sphere, epsd_inertia: bool) -> Self {
+        let (ri, rj, mi, mj) = (i.r, j.r, i.m, j.m);
+        let r_inertia = if epsd_inertia {
+            let a = mi * ri * ri;
+            let b = mj * rj * rj;
+            1.4 * a * b / (a + b)
+        } else {
+            0.0
+        };
+        let r_eff = ri * rj / (ri + rj);
+        ContactInput {
+            en,
+            delta,
+            r_eff,
+            m_eff: mi * mj / (mi + mj),
+            c_i: ri - 0.5 * delta,
+            c_j: rj - 0.5 * delta,
+            vr: sub(i.v, j.v),
+            w_i: i.w,
+            w_j: j.w,
+            r_inertia,
+            roll_lever: r_eff,
+        }
+    }
+
+    /// Contact of sphere i with a wall moving at `wall_v` (m/s): `en` the unit normal from the
+    /// wall to i, `delta` the overlap (m). The wall has infinite radius and mass and does not
+    /// turn: R* = r_i, m* = m_i, c_j = 0, w_j = 0; the cdt lever is the contact radius c_i and
+    /// the epsd rolling inertia 1.4 m_i r_i^2.
+    #[inline(always)]
+    pub fn wall(en: [f64; 3], delta: f64, i: &Sphere, wall_v: [f64; 3]) -> Self {
+        let (ri, mi) = (i.r, i.m);
+        let c_i = ri - 0.5 * delta;
+        ContactInput {
+            en,
+            delta,
+            r_eff: ri,
+            m_eff: mi,
+            c_i,
+            c_j: 0.0,
+            vr: sub(i.v, wall_v),
+            w_i: i.w,
+            w_j: [0.0; 3],
+            r_inertia: 1.4 * mi * ri * ri,
+            roll_lever: c_i,
+        }
+    }
 }
 
 /// Forces of one contact.

@@ -7,7 +7,9 @@ use super::forces::Worst;
 use super::pair_pass::PairForce;
 use super::sub;
 use crate::config::RollingModel;
-use crate::contact::{self, ContactHistory, ContactInput, ContactSettings};
+use crate::contact::{
+    self, ContactHistory, ContactInput, ContactSettings, Sphere, ROLL_CDT, ROLL_EPSD, ROLL_NONE,
+};
 use crate::fluid;
 use crate::material::MaterialTable;
 use crate::periodic::Periodic;
@@ -167,7 +169,7 @@ impl GatherPass<'_> {
         cand: u8,
     ) -> Option<(f64, f64, usize)> {
         macro_rules! go {
-            ($r:literal, $u:literal) => {{
+            ($r:ident, $u:literal) => {{
                 #[cfg(target_arch = "x86_64")]
                 if self.avx2 {
                     // SAFETY: AVX2 presence was checked at run time (avx2_available).
@@ -181,12 +183,12 @@ impl GatherPass<'_> {
             }};
         }
         match (self.settings.rolling, self.settings.update_history) {
-            (RollingModel::None, true) => go!(0, true),
-            (RollingModel::None, false) => go!(0, false),
-            (RollingModel::Cdt, true) => go!(1, true),
-            (RollingModel::Cdt, false) => go!(1, false),
-            (RollingModel::Epsd, true) => go!(2, true),
-            (RollingModel::Epsd, false) => go!(2, false),
+            (RollingModel::None, true) => go!(ROLL_NONE, true),
+            (RollingModel::None, false) => go!(ROLL_NONE, false),
+            (RollingModel::Cdt, true) => go!(ROLL_CDT, true),
+            (RollingModel::Cdt, false) => go!(ROLL_CDT, false),
+            (RollingModel::Epsd, true) => go!(ROLL_EPSD, true),
+            (RollingModel::Epsd, false) => go!(ROLL_EPSD, false),
         }
     }
 
@@ -230,7 +232,7 @@ impl GatherPass<'_> {
         self.walls_impl::<ROLL, UPDATE>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
     }
 
-    /// ROLL: 0 none, 1 cdt, 2 epsd (must match `settings`); UPDATE = settings.update_history.
+    /// ROLL: [`ROLL_NONE`], [`ROLL_CDT`] or [`ROLL_EPSD`] (must match `settings`); UPDATE = settings.update_history.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn walls_impl<const ROLL: u8, const UPDATE: bool>(
@@ -264,30 +266,15 @@ impl GatherPass<'_> {
                 }
                 Some((en, delta)) => {
                     *mask |= bit;
-                    let c_i = ri - 0.5 * delta;
-                    let input = ContactInput {
-                        en,
-                        delta,
-                        r_eff: ri,
-                        m_eff: mi,
-                        c_i,
-                        c_j: 0.0,
-                        vr: sub(v_i, self.wall_vel),
-                        w_i,
-                        w_j: [0.0; 3],
-                        r_inertia: 1.4 * mi * ri * ri,
-                        roll_lever: c_i,
+                    let si = Sphere {
+                        r: ri,
+                        m: mi,
+                        v: v_i,
+                        w: w_i,
                     };
+                    let input = ContactInput::wall(en, delta, &si, self.wall_vel);
                     let pc = self.table.get(mati, self.wm);
-                    let settings = ContactSettings {
-                        rolling: match ROLL {
-                            0 => RollingModel::None,
-                            1 => RollingModel::Cdt,
-                            _ => RollingModel::Epsd,
-                        },
-                        update_history: UPDATE,
-                        ..self.settings
-                    };
+                    let settings = self.settings.fixed::<ROLL, UPDATE>();
                     let o = contact::evaluate(pc, &settings, &input, &mut h.shear, &mut h.roll);
                     for d in 0..3 {
                         fa[d] += o.force_i[d];

@@ -6,7 +6,9 @@ use super::checks::contact_severity;
 use super::forces::Worst;
 use super::sub;
 use crate::config::RollingModel;
-use crate::contact::{self, vec_is_set, ContactInput, ContactSettings};
+use crate::contact::{
+    self, vec_is_set, ContactInput, ContactSettings, Sphere, ROLL_CDT, ROLL_EPSD, ROLL_NONE,
+};
 use crate::material::MaterialTable;
 use crate::periodic::Periodic;
 
@@ -83,15 +85,23 @@ impl PairPass<'_> {
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
         match (self.settings.rolling, self.settings.update_history) {
-            (RollingModel::None, true) => self.block_roll::<0, true>(lo, hi, fb, tb, outs, hs, hr),
-            (RollingModel::None, false) => {
-                self.block_roll::<0, false>(lo, hi, fb, tb, outs, hs, hr)
+            (RollingModel::None, true) => {
+                self.block_roll::<ROLL_NONE, true>(lo, hi, fb, tb, outs, hs, hr)
             }
-            (RollingModel::Cdt, true) => self.block_roll::<1, true>(lo, hi, fb, tb, outs, hs, hr),
-            (RollingModel::Cdt, false) => self.block_roll::<1, false>(lo, hi, fb, tb, outs, hs, hr),
-            (RollingModel::Epsd, true) => self.block_roll::<2, true>(lo, hi, fb, tb, outs, hs, hr),
+            (RollingModel::None, false) => {
+                self.block_roll::<ROLL_NONE, false>(lo, hi, fb, tb, outs, hs, hr)
+            }
+            (RollingModel::Cdt, true) => {
+                self.block_roll::<ROLL_CDT, true>(lo, hi, fb, tb, outs, hs, hr)
+            }
+            (RollingModel::Cdt, false) => {
+                self.block_roll::<ROLL_CDT, false>(lo, hi, fb, tb, outs, hs, hr)
+            }
+            (RollingModel::Epsd, true) => {
+                self.block_roll::<ROLL_EPSD, true>(lo, hi, fb, tb, outs, hs, hr)
+            }
             (RollingModel::Epsd, false) => {
-                self.block_roll::<2, false>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_EPSD, false>(lo, hi, fb, tb, outs, hs, hr)
             }
         }
     }
@@ -133,7 +143,7 @@ impl PairPass<'_> {
         self.block_dispatch(lo, hi, fb, tb, outs, hs, hr)
     }
 
-    /// ROLL: 0 none, 1 cdt, 2 epsd (must match `settings`); UPDATE = settings.update_history;
+    /// ROLL: [`ROLL_NONE`], [`ROLL_CDT`] or [`ROLL_EPSD`] (must match `settings`); UPDATE = settings.update_history;
     /// PER: `per` is Some (minimum-image separations).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -170,17 +180,9 @@ impl PairPass<'_> {
         } else {
             Periodic::NONE
         };
-        let settings = ContactSettings {
-            rolling: match ROLL {
-                0 => RollingModel::None,
-                1 => RollingModel::Cdt,
-                _ => RollingModel::Epsd,
-            },
-            update_history: UPDATE,
-            ..settings
-        };
-        let epsd = epsd && ROLL == 2;
-        if ROLL == 2 {
+        let settings = settings.fixed::<ROLL, UPDATE>();
+        let epsd = epsd && ROLL == ROLL_EPSD;
+        if ROLL == ROLL_EPSD {
             assert!(hr.len() == hs.len());
         }
         let mut nc = 0usize;
@@ -193,8 +195,13 @@ impl PairPass<'_> {
             if offsets[i] != offsets[i + 1] {
                 let mut fa = [0.0; 3];
                 let mut ta = [0.0; 3];
-                let (xi, ri, mi, vi, wi, mati) =
-                    (x[i], radius[i], mass[i], v[i], omega[i], material[i]);
+                let (xi, ri, mati) = (x[i], radius[i], material[i]);
+                let si = Sphere {
+                    r: ri,
+                    m: mass[i],
+                    v: v[i],
+                    w: omega[i],
+                };
                 let (k0, k1) = (offsets[i], offsets[i + 1]);
                 let row = outs[k0 - base..k1 - base]
                     .iter_mut()
@@ -203,7 +210,7 @@ impl PairPass<'_> {
                 // rolling history only for epsd (`hr` is empty otherwise; never touched then)
                 let mut no_roll = [0.0; 3];
                 for (k, ((out, h), &j)) in (k0..k1).zip(row) {
-                    let hroll: &mut [f64; 3] = if ROLL == 2 {
+                    let hroll: &mut [f64; 3] = if ROLL == ROLL_EPSD {
                         // SAFETY: hr.len() == hs.len() (asserted above) and k - base < hs.len().
                         unsafe { hr.get_unchecked_mut(k - base) }
                     } else {
@@ -224,7 +231,7 @@ impl PairPass<'_> {
                     let radsum = ri + rj;
                     if r2 >= radsum * radsum {
                         *out = PairForce::default();
-                        if ROLL == 2 {
+                        if ROLL == ROLL_EPSD {
                             if vec_is_set(h) || vec_is_set(hroll) {
                                 *h = [0.0; 3];
                                 *hroll = [0.0; 3];
@@ -238,28 +245,13 @@ impl PairPass<'_> {
                     let delta = radsum - r;
                     let rinv = 1.0 / r;
                     let en = [d[0] * rinv, d[1] * rinv, d[2] * rinv];
-                    let mj = unsafe { *mass.get_unchecked(j) };
-                    let r_inertia = if epsd {
-                        let a = mi * ri * ri;
-                        let b = mj * rj * rj;
-                        1.4 * a * b / (a + b)
-                    } else {
-                        0.0
+                    let sj = Sphere {
+                        r: rj,
+                        m: unsafe { *mass.get_unchecked(j) },
+                        v: unsafe { *v.get_unchecked(j) },
+                        w: unsafe { *omega.get_unchecked(j) },
                     };
-                    let r_eff = ri * rj / radsum;
-                    let input = ContactInput {
-                        en,
-                        delta,
-                        r_eff,
-                        m_eff: mi * mj / (mi + mj),
-                        c_i: ri - 0.5 * delta,
-                        c_j: rj - 0.5 * delta,
-                        vr: sub(vi, unsafe { *v.get_unchecked(j) }),
-                        w_i: wi,
-                        w_j: unsafe { *omega.get_unchecked(j) },
-                        r_inertia,
-                        roll_lever: r_eff,
-                    };
+                    let input = ContactInput::pair(en, delta, &si, &sj, epsd);
                     let pc = match single_pc {
                         Some(pc) => pc,
                         None => table.get(mati, unsafe { *material.get_unchecked(j) }),
