@@ -261,10 +261,9 @@ impl Simulation {
         d.set_item("step", s.step)?;
         d.set_item("time", s.time)?;
         d.set_item("threads", self.pool.current_num_threads())?;
-        let names = ["integrate", "neighbors", "pairs", "gather_walls", "other"];
         let secs = PyDict::new(py);
-        for (k, v) in names.iter().zip(s.seconds) {
-            secs.set_item(*k, v)?;
+        for (k, v) in s.seconds.named() {
+            secs.set_item(k, v)?;
         }
         d.set_item("seconds", secs)?;
         Ok(d)

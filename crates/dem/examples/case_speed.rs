@@ -191,8 +191,5 @@ fn main() {
         st.n_contacts,
         state_hash(&sim)
     );
-    println!(
-        "seconds per phase [integrate, neighbours, pairs, gather+walls, checks]: {:.3?}",
-        st.seconds
-    );
+    println!("seconds per phase: {:.3?}", st.seconds);
 }

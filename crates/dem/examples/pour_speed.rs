@@ -28,8 +28,5 @@ fn main() {
         st.neighbor_builds - b0,
         sim.kinetic_energy()
     );
-    println!(
-        "seconds per phase [integrate, neighbours, pairs, gather+walls, checks]: {:.3?}",
-        st.seconds
-    );
+    println!("seconds per phase: {:.3?}", st.seconds);
 }

@@ -27,7 +27,7 @@ pub use config::{
 pub use error::DemError;
 pub use material::rayleigh_time;
 pub use particles::ParticleSet;
-pub use pipeline::{max_time_step, Simulation, Stats};
+pub use pipeline::{max_time_step, PhaseSeconds, Simulation, Stats};
 
 /// Version of the engine crate (recorded in snapshot provenance).
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -140,8 +140,5 @@ pub fn settled_speed(base: &Simulation, threads: usize, steps: u64, what: &str) 
         "CPU time: {:.3e} particle-steps per CPU-second (load-independent estimate of one core)",
         sim.len() as f64 * steps as f64 / best_cpu
     );
-    println!(
-        "seconds per phase [integrate+checks, neighbours, pairs, gather+walls, -]: {:.3?}",
-        st.seconds
-    );
+    println!("seconds per phase: {:.3?}", st.seconds);
 }

@@ -223,7 +223,7 @@ impl Simulation {
             .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
 
         let t_gather = Instant::now();
-        self.seconds[2] += (t_gather - t_pairs).as_secs_f64();
+        self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
         // 2. per particle: body forces, gather pairs, walls
         let pair_out = &self.pair_out;
         let rev_offsets = &self.rev_offsets;
@@ -347,7 +347,7 @@ impl Simulation {
             }
         }
 
-        self.seconds[3] += t_gather.elapsed().as_secs_f64();
+        self.seconds.gather_walls += t_gather.elapsed().as_secs_f64();
         self.s.n_contacts = n_contacts;
         self.s.n_wall_contacts = n_wall;
         self.s.max_overlap_ratio = worst_pair.overlap.max(worst_wall.overlap);

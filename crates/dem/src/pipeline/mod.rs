@@ -44,7 +44,7 @@ mod state;
 
 pub use checks::{INSERTION_OVERLAP_LIMIT, MAX_NORMAL_STEP_FRACTION};
 pub(crate) use state::State;
-pub use state::Stats;
+pub use state::{PhaseSeconds, Stats};
 
 use crate::config::{RollingModel, SimConfig, Vibration};
 use crate::error::DemError;
@@ -115,7 +115,7 @@ pub struct Simulation {
     /// process, e.g. after a restore; then every grain counts as added); see
     /// `insertion_overlap`.
     first_new_id: Option<u64>,
-    seconds: [f64; 5],
+    seconds: PhaseSeconds,
 }
 
 #[inline(always)]
@@ -211,7 +211,7 @@ impl Simulation {
             w_next: Vec::new(),
             next_maxd2: None,
             first_new_id: None,
-            seconds: [0.0; 5],
+            seconds: PhaseSeconds::default(),
         };
         sim.build_indices();
         sim.build_wall_mask();
@@ -346,12 +346,12 @@ impl Simulation {
         self.s.step += 1;
         let half_skin = 0.5 * self.s.skin_used;
         let t1 = Instant::now();
-        self.seconds[0] += (t1 - t0).as_secs_f64();
+        self.seconds.integrate += (t1 - t0).as_secs_f64();
         if self.s.needs_rebuild || maxd2 > half_skin * half_skin {
             self.rebuild();
         }
         let t2 = Instant::now();
-        self.seconds[1] += (t2 - t1).as_secs_f64();
+        self.seconds.neighbors += (t2 - t1).as_secs_f64();
         let bad = self.compute_forces(true, true, more)?;
         match bad {
             Some(i) => Err(self.state_error(i)),

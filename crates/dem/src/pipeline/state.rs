@@ -1,5 +1,5 @@
 //! What a checkpoint holds: the serialisable [`State`] (its field order is the bincode format
-//! of checkpoints), the public [`Stats`], and the copy of the live pair list into the state
+//! of checkpoints), the public [`Stats`] and [`PhaseSeconds`], and the copy of the live pair list into the state
 //! before a save.
 
 use super::Simulation;
@@ -31,9 +31,36 @@ pub struct Stats {
     pub step: u64,
     /// Simulated time, s.
     pub time: f64,
-    /// Wall-clock seconds spent in this process (not checkpointed) per phase:
-    /// integrate, neighbour lists, pair forces, per-particle gather + walls, checks.
-    pub seconds: [f64; 5],
+    /// Wall-clock seconds per phase of the step, spent in this process (not checkpointed).
+    pub seconds: PhaseSeconds,
+}
+
+/// Wall-clock seconds per phase of the step, summed over the steps run in this process (not
+/// checkpointed: a restored simulation starts from zero).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhaseSeconds {
+    /// First half kick and drift, when not already done by the previous step's gather pass.
+    pub integrate: f64,
+    /// Neighbour-list rebuilds (sort, grid, history carry-over).
+    pub neighbors: f64,
+    /// The pair pass: the contact law of every listed pair.
+    pub pairs: f64,
+    /// The per-particle pass: pair forces gathered, body forces, walls, final kick, state
+    /// checks and the fused first half kick and drift of the next step.
+    pub gather_walls: f64,
+}
+
+impl PhaseSeconds {
+    /// (name, seconds) per phase in step order; the names are the keys of the binding's
+    /// `stats()["seconds"]` (read by `benchmarks/phases.py`).
+    pub fn named(&self) -> [(&'static str, f64); 4] {
+        [
+            ("integrate", self.integrate),
+            ("neighbors", self.neighbors),
+            ("pairs", self.pairs),
+            ("gather_walls", self.gather_walls),
+        ]
+    }
 }
 
 /// Serialisable state (everything but caches); see [`crate::checkpoint`].
