@@ -161,16 +161,7 @@ impl Container {
             Container::Box {
                 lo, hi, periodic, ..
             } => {
-                for d in 0..3 {
-                    if !(lo[d].is_finite() && hi[d].is_finite() && lo[d] < hi[d]) {
-                        return Err(DemError::config(
-                            "container.lo/hi",
-                            format!(
-                                "need finite lo < hi on every axis, got lo = {lo:?}, hi = {hi:?}"
-                            ),
-                        ));
-                    }
-                }
+                check_box("container", lo, hi)?;
                 for (k, a) in periodic.iter().enumerate() {
                     if *a == Axis::Z {
                         return Err(DemError::config(
@@ -192,23 +183,7 @@ impl Container {
                 z_lo,
                 z_hi,
                 ..
-            } => {
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(DemError::config(
-                        "container.radius",
-                        format!("must be > 0 m, got {radius}"),
-                    ));
-                }
-                if !(z_lo.is_finite() && z_hi.is_finite() && z_lo < z_hi) {
-                    return Err(DemError::config(
-                        "container.z_lo/z_hi",
-                        format!("need finite z_lo < z_hi, got {z_lo}, {z_hi}"),
-                    ));
-                }
-                if !(center[0].is_finite() && center[1].is_finite()) {
-                    return Err(DemError::config("container.center", "must be finite"));
-                }
-            }
+            } => check_cylinder("container", center, *radius, *z_lo, *z_hi)?,
         }
         Ok(())
     }
@@ -261,43 +236,56 @@ impl Region {
     /// Check the geometry.
     pub fn validate(&self) -> Result<(), DemError> {
         match self {
-            Region::Box { lo, hi } => {
-                for d in 0..3 {
-                    if !(lo[d].is_finite() && hi[d].is_finite() && lo[d] < hi[d]) {
-                        return Err(DemError::config(
-                            "region.lo/hi",
-                            format!(
-                                "need finite lo < hi on every axis, got lo = {lo:?}, hi = {hi:?}"
-                            ),
-                        ));
-                    }
-                }
-            }
+            Region::Box { lo, hi } => check_box("region", lo, hi),
             Region::Cylinder {
                 center,
                 radius,
                 z_lo,
                 z_hi,
-            } => {
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(DemError::config(
-                        "region.radius",
-                        format!("must be > 0 m, got {radius}"),
-                    ));
-                }
-                if !(z_lo.is_finite() && z_hi.is_finite() && z_lo < z_hi) {
-                    return Err(DemError::config(
-                        "region.z_lo/z_hi",
-                        format!("need finite z_lo < z_hi, got {z_lo}, {z_hi}"),
-                    ));
-                }
-                if !(center[0].is_finite() && center[1].is_finite()) {
-                    return Err(DemError::config("region.center", "must be finite"));
-                }
-            }
+            } => check_cylinder("region", center, *radius, *z_lo, *z_hi),
         }
-        Ok(())
     }
+}
+
+/// The shape check shared by [`Container`] and [`Region`] boxes: finite `lo < hi` on every
+/// axis (m); `what` ("container" or "region") prefixes the field name of the error.
+fn check_box(what: &str, lo: &[f64; 3], hi: &[f64; 3]) -> Result<(), DemError> {
+    for d in 0..3 {
+        if !(lo[d].is_finite() && hi[d].is_finite() && lo[d] < hi[d]) {
+            return Err(DemError::config(
+                format!("{what}.lo/hi"),
+                format!("need finite lo < hi on every axis, got lo = {lo:?}, hi = {hi:?}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The shape check shared by [`Container`] and [`Region`] cylinders: radius > 0, finite
+/// `z_lo < z_hi`, finite centre (m); `what` prefixes the field name of the error.
+fn check_cylinder(
+    what: &str,
+    center: &[f64; 2],
+    radius: f64,
+    z_lo: f64,
+    z_hi: f64,
+) -> Result<(), DemError> {
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(DemError::config(
+            format!("{what}.radius"),
+            format!("must be > 0 m, got {radius}"),
+        ));
+    }
+    if !(z_lo.is_finite() && z_hi.is_finite() && z_lo < z_hi) {
+        return Err(DemError::config(
+            format!("{what}.z_lo/z_hi"),
+            format!("need finite z_lo < z_hi, got {z_lo}, {z_hi}"),
+        ));
+    }
+    if !(center[0].is_finite() && center[1].is_finite()) {
+        return Err(DemError::config(format!("{what}.center"), "must be finite"));
+    }
+    Ok(())
 }
 
 /// A still fluid filling the container (buoyancy, optional drag).
