@@ -80,3 +80,22 @@ def test_tampered_domain_is_one_clear_error(tmp_path, edit, field):
         p.write_text(json.dumps(doc2))
     with pytest.raises(ModelFileError, match=r"m\.json: " + field.replace("[", r"\[").replace("]", r"\]")):
         load_model(p)
+
+
+def test_a_trace_of_mass_in_a_rarely_filled_class_is_not_a_huge_distance():
+    """A class that one training GSD fills with a trace (std ~1e-5) must not turn 0.1 % of a sample's mass
+    there into hundreds of standard units: with the sample-level model's unit floor of 0.01 (mass fraction)
+    the distance stays that of the other inputs; without it the same row is far outside."""
+    rng = np.random.default_rng(3)
+    n = 40
+    X = np.column_stack([rng.uniform(0.2, 0.8, n), np.zeros(n)])
+    X[0, 1] = 1e-4  # one training GSD with a trace of mass in the second class
+    groups = np.arange(n)
+    row = np.array([[X[5, 0], 0.001]])  # a training GSD with 0.1 % of its mass moved into that class
+    floored = ApplicabilityDomain.fit(X, groups, slack=np.array([0.0, 0.01]), min_scale=np.array([0.0, 0.01]))
+    bare = ApplicabilityDomain.fit(X, groups, slack=np.array([0.0, 0.01]))
+    d_floor = floored.check(row)["distance"][0]
+    d_bare = bare.check(row)["distance"][0]
+    assert floored.check(row)["inside"][0] and d_floor < floored.threshold
+    assert d_floor == pytest.approx(0.1, rel=0.01)  # 0.001 / 0.01 units
+    assert d_bare > 100 * bare.threshold and not bare.check(row)["inside"][0]

@@ -19,8 +19,8 @@ from .features import PROTOCOLS, feature_matrix
 __all__ = ["SHIPPED_CAMPAIGN", "SHIPPED_DESIGN", "CampaignData", "CampaignDataError", "load_campaign"]
 
 #: the campaign table and its design shipped with the package (issue 12): what ``train --campaign`` reads
-SHIPPED_CAMPAIGN = "campaign-v1.parquet"
-SHIPPED_DESIGN = "design-v1.toml"
+SHIPPED_CAMPAIGN = "campaign-v2.parquet"
+SHIPPED_DESIGN = "design-v2.toml"
 
 _REQUIRED = ["packing_id", "point_id", "family", "status", "porosity", "friction", "protocol", "d10_rel",
              "d16_rel", "d84_rel", "d90_rel", "fw_sorting_phi", "fw_skewness", "fines_lt_d50_10"]  # fmt: skip

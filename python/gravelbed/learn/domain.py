@@ -89,16 +89,27 @@ class ApplicabilityDomain:
 
     @classmethod
     def fit(
-        cls, X: np.ndarray, groups: np.ndarray, quantile: float = 0.95, slack: np.ndarray | None = None
+        cls,
+        X: np.ndarray,
+        groups: np.ndarray,
+        quantile: float = 0.95,
+        slack: np.ndarray | None = None,
+        min_scale: np.ndarray | None = None,
     ) -> ApplicabilityDomain:
         """Domain of training rows X (n, p); ``groups`` names the GSD of each row (replicates share it).
         ``slack`` (p,): how far (input units) an input may pass its training range before the range test
         fails — the sample-level model gives mass fractions 0.01 (a 1 % tail of mass in a class no
-        training GSD filled is not an extrapolation; the distance test still sees it), other inputs 0."""
+        training GSD filled is not an extrapolation; the distance test still sees it), other inputs 0.
+        ``min_scale`` (p,): the smallest standardisation unit of each input (the sample-level model gives mass
+        fractions 0.01): a class that only a few training GSDs fill, with a trace of mass, has a standard
+        deviation of ~1e-5, and a sample with 0.5 % of its mass there would otherwise lie hundreds of units
+        from every training GSD."""
         X = np.asarray(X, dtype=np.float64)
         groups = np.asarray(groups)
         mean = X.mean(axis=0)
         scale = X.std(axis=0)
+        if min_scale is not None:
+            scale = np.maximum(scale, np.asarray(min_scale, dtype=np.float64))
         scale = np.where(scale > 0, scale, 1.0)
         Z = (X - mean) / scale
         d = np.empty(len(Z))

@@ -39,6 +39,7 @@ __all__ = ["SamplePorosityRegressor", "conformal_multiplier", "grouped_folds"]
 _MIN_GROUPS = 2
 #: mass fraction by which a class fraction may pass its training range before the range test flags it
 FRACTION_SLACK = 0.01
+#: (also the smallest standardisation unit of a class fraction in the domain's distance test)
 
 
 def grouped_folds(groups: np.ndarray, n_splits: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -176,7 +177,7 @@ class SamplePorosityRegressor:
         self.fitted_ = fit
         self.x_mean_, self.x_scale_, self.y_mean_, self.y_scale_ = xm, xs, ym, ys
         slack = np.array([FRACTION_SLACK if f.startswith("frac_psi") else 0.0 for f in self.features])
-        self.domain_ = ApplicabilityDomain.fit(X, groups, slack=slack)
+        self.domain_ = ApplicabilityDomain.fit(X, groups, slack=slack, min_scale=slack)
         self.train_min_, self.train_max_ = X.min(axis=0), X.max(axis=0)
         self.n_rows_, self.n_groups_ = len(X), int(len(np.unique(groups)))
         self.interval_ = None
