@@ -47,7 +47,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..grains import predictors as P
+from ..grains import predictors
 from ..grains.sample import FRACTION_SUM_TOL, GrainSizeSample
 
 __all__ = [
@@ -288,19 +288,20 @@ def read_layers(path: str | os.PathLike, density: float | None = None) -> Layere
 def _empirical(key: str) -> Callable[[GrainSizeSample], tuple[float, bool]]:
     """(porosity, inside the working validity range) of a sample by the predictor ``key`` of
     :data:`gravelbed.grains.predictors.PREDICTOR_INPUTS`, fed exactly the statistics that entry declares."""
-    params = P.PREDICTOR_INPUTS[key]["parameters"]  # e.g. Frings' reference size p_size_mm
+    params = predictors.PREDICTOR_INPUTS[key]["parameters"]  # e.g. Frings' reference size p_size_mm
 
     def fun(s: GrainSizeSample) -> tuple[float, bool]:
-        st = P.sample_statistics(s, **params)
-        return float(P.predict_empirical(key, st)), bool(P.inside_validity(key, st))
+        st = predictors.sample_statistics(s, **params)
+        return float(predictors.predict_empirical(key, st)), bool(predictors.inside_validity(key, st))
 
     return fun
 
 
 def _packing(model: str) -> Callable[[GrainSizeSample], tuple[float, bool]]:
     if model == "lpm":
-        return lambda s: (float(P.lpm_porosity(s.f, s.diameters_mm, PACKING_N0)[0]), True)
-    return lambda s: (float(P.cpm_porosity(s.f, s.diameters_mm, K=P.CPM_K_POURED, n0=PACKING_N0)[0]), True)
+        return lambda s: (float(predictors.lpm_porosity(s.f, s.diameters_mm, PACKING_N0)[0]), True)
+    k = predictors.CPM_K_POURED
+    return lambda s: (float(predictors.cpm_porosity(s.f, s.diameters_mm, K=k, n0=PACKING_N0)[0]), True)
 
 
 # CLI name -> (label, how the layer is turned into the input, function of a sample -> (n, inside range))
@@ -310,7 +311,7 @@ PREDICTOR_METHODS: dict[str, tuple[str, str, Callable[[GrainSizeSample], tuple[f
         "statistics " + ", ".join(entry["arguments"].values()) + " (gravelbed.predictors.INPUT_STATISTICS)",
         _empirical(key),
     )
-    for key, entry in P.PREDICTOR_INPUTS.items()
+    for key, entry in predictors.PREDICTOR_INPUTS.items()
 }
 PREDICTOR_METHODS["lpm"] = (
     f"linear packing model (Yu & Standish 1991), n0 = {PACKING_N0:g}",
@@ -318,7 +319,7 @@ PREDICTOR_METHODS["lpm"] = (
     _packing("lpm"),
 )
 PREDICTOR_METHODS["cpm"] = (
-    f"compressible packing model (de Larrard 1999), K = {P.CPM_K_POURED:g}, n0 = {PACKING_N0:g}",
+    f"compressible packing model (de Larrard 1999), K = {predictors.CPM_K_POURED:g}, n0 = {PACKING_N0:g}",
     "class fractions and log mid-point diameters",
     _packing("cpm"),
 )

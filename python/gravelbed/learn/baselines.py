@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..analysis.metrics import scores
-from ..grains import predictors as P
+from ..grains import predictors
 from .datasets import dataset_features, read_dataset
 from .estimator import PorosityFNN
 from .model_selection import split_indices
@@ -76,35 +76,39 @@ def predict_baselines(
     lower_mm: float = 0.0625,
     upper_mm: float = 64.0,
     n0: float = 0.36,
-    cpm_K: float = P.CPM_K_POURED,
+    cpm_K: float = predictors.CPM_K_POURED,
     frings_p_mm: float = 5.0,
 ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
     """Predictions of every non-FNN method on the test rows, and per-method notes (fitted
     parameters, share of test rows inside the predictor's validity range)."""
-    d = P.representative_diameters(edges_mm, lower_mm, upper_mm)
-    stats = P.empirical_statistics(F_test, edges_mm, lower_mm, upper_mm, p_size_mm=frings_p_mm)
+    d = predictors.representative_diameters(edges_mm, lower_mm, upper_mm)
+    stats = predictors.empirical_statistics(F_test, edges_mm, lower_mm, upper_mm, p_size_mm=frings_p_mm)
     out: dict[str, np.ndarray] = {}
     notes: dict[str, dict[str, Any]] = {}
 
     out["training mean"] = np.full(F_test.shape[0], float(np.mean(y_train)))
     notes["training mean"] = {}
-    for key, entry in P.PREDICTOR_INPUTS.items():
+    for key, entry in predictors.PREDICTOR_INPUTS.items():
         label = entry["label"]
-        out[label] = P.predict_empirical(key, stats)
-        notes[label] = {"inside_validity": float(np.mean(P.inside_validity(key, stats)))}
+        out[label] = predictors.predict_empirical(key, stats)
+        notes[label] = {"inside_validity": float(np.mean(predictors.inside_validity(key, stats)))}
         if "fraction_finer" in entry["arguments"].values():
             notes[label]["p_finer_than_mm"] = frings_p_mm
 
-    out[f"LPM (n0 = {n0:g})"] = P.lpm_porosity(F_test, d, n0)
+    out[f"LPM (n0 = {n0:g})"] = predictors.lpm_porosity(F_test, d, n0)
     notes[f"LPM (n0 = {n0:g})"] = {"n0": n0}
     lo, hi = N0_FIT_BOUNDS
-    n0_lpm = _fit_scalar(lambda v: P.lpm_porosity(F_train, d, v), y_train, lo, hi)
-    out["LPM (n0 fitted)"] = P.lpm_porosity(F_test, d, n0_lpm)
+    n0_lpm = _fit_scalar(lambda v: predictors.lpm_porosity(F_train, d, v), y_train, lo, hi)
+    out["LPM (n0 fitted)"] = predictors.lpm_porosity(F_test, d, n0_lpm)
     notes["LPM (n0 fitted)"] = {"n0": n0_lpm, "n0_at_bound": _at_bound(n0_lpm, lo, hi)}
-    out[f"CPM K={cpm_K:g} (n0 = {n0:g})"] = P.cpm_porosity(F_test, d, K=cpm_K, n0=n0)
+    out[f"CPM K={cpm_K:g} (n0 = {n0:g})"] = predictors.cpm_porosity(F_test, d, K=cpm_K, n0=n0)
     notes[f"CPM K={cpm_K:g} (n0 = {n0:g})"] = {"n0": n0, "K": cpm_K}
-    n0_cpm = _fit_scalar(lambda v: P.cpm_porosity(F_train, d, K=cpm_K, n0=v, iterations=50), y_train, lo, hi)
-    out["CPM (n0 fitted)"] = P.cpm_porosity(F_test, d, K=cpm_K, n0=n0_cpm)
+
+    def cpm_at(v):
+        return predictors.cpm_porosity(F_train, d, K=cpm_K, n0=v, iterations=50)
+
+    n0_cpm = _fit_scalar(cpm_at, y_train, lo, hi)
+    out["CPM (n0 fitted)"] = predictors.cpm_porosity(F_test, d, K=cpm_K, n0=n0_cpm)
     notes["CPM (n0 fitted)"] = {"n0": n0_cpm, "K": cpm_K, "n0_at_bound": _at_bound(n0_cpm, lo, hi)}
     return out, notes
 

@@ -55,7 +55,7 @@ from typing import Any
 
 import numpy as np
 
-from ..grains import predictors as P
+from ..grains import predictors
 from ..grains.sample import GrainSizeSample
 from .sample_rows import (  # noqa: F401  (PHYSICAL_RANGE: importable from here, as before)
     PHYSICAL_RANGE,
@@ -108,7 +108,7 @@ __all__ = [
 def outside_validity(key: str, stats: dict[str, float], rel_tol: float = VALIDITY_REL_TOL) -> list[str]:
     """Messages for every statistic of predictor ``key`` outside its working range by more than
     ``rel_tol`` of the bound (empty: inside)."""
-    entry = P.PREDICTOR_INPUTS[key]
+    entry = predictors.PREDICTOR_INPUTS[key]
     out = []
     for sid, (lo, hi) in entry["validity"].items():
         x = float(stats[sid])
@@ -145,15 +145,15 @@ def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm) -> list
     ``predictors.FRINGS_P_READINGS_MM``, both readings), labelled "…, p < X mm" and flagged
     ``ambiguous``."""
     sizes = _frings_sizes(frings_p_mm)
-    readings = " or ".join(f"{v:g} mm" for v in P.FRINGS_P_READINGS_MM)
-    stats_at = {v: P.sample_statistics(s, p_size_mm=v) for v in sizes}
+    readings = " or ".join(f"{v:g} mm" for v in predictors.FRINGS_P_READINGS_MM)
+    stats_at = {v: predictors.sample_statistics(s, p_size_mm=v) for v in sizes}
     rows = []
-    for key, entry in P.PREDICTOR_INPUTS.items():
+    for key, entry in predictors.PREDICTOR_INPUTS.items():
         takes_p = "fraction_finer" in entry["arguments"].values()
         for size in sizes if takes_p else sizes[:1]:
             stats = stats_at[size]
             label = f"{entry['label']}, p < {size:g} mm" if takes_p else entry["label"]
-            value = float(np.asarray(P.predict_empirical(key, stats, warn=False)).ravel()[0])
+            value = float(np.asarray(predictors.predict_empirical(key, stats, warn=False)).ravel()[0])
             flags = outside_validity(key, stats)
             codes = ["validity"] * len(flags)
             if takes_p:
@@ -170,13 +170,13 @@ def _empirical(s: GrainSizeSample, n0: float, cpm_K: float, frings_p_mm) -> list
             inputs.update(entry["options"])
             rows.append(_row(label, "empirical", value, flags, inputs, codes))
     F, d = s.f[None, :], s.diameters_mm
-    lpm = float(P.lpm_porosity(F, d, n0)[0])
+    lpm = float(predictors.lpm_porosity(F, d, n0)[0])
     label = f"LPM (n0 = {n0:g})"
     phys = _physical_flag(lpm, label)
     rows.append(
         _row(label, "packing", lpm, phys, {"n0": n0, "classes": s.n_classes}, ["physical"] * len(phys))
     )
-    cpm = float(P.cpm_porosity(F, d, K=cpm_K, n0=n0)[0])
+    cpm = float(predictors.cpm_porosity(F, d, K=cpm_K, n0=n0)[0])
     inputs = {"n0": n0, "K": cpm_K, "classes": s.n_classes}
     label = f"CPM K={cpm_K:g} (n0 = {n0:g})"
     phys = _physical_flag(cpm, label)
@@ -302,8 +302,8 @@ def sample_results(
     friction: float | None = None,
     protocol: str | None = None,
     n0: float = 0.36,
-    cpm_K: float = P.CPM_K_POURED,
-    frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
+    cpm_K: float = predictors.CPM_K_POURED,
+    frings_p_mm: float | tuple[float, ...] = predictors.FRINGS_P_READINGS_MM,
     temperature_c: float = 20.0,
 ) -> list[dict[str, Any]]:
     """The full record of every sample, for the writers, the JSON document and the report (the table a
@@ -395,7 +395,7 @@ def read_and_predict(
     friction: float | None = None,
     protocol: str | None = None,
     n0: float = 0.36,
-    frings_p_mm: float | tuple[float, ...] = P.FRINGS_P_READINGS_MM,
+    frings_p_mm: float | tuple[float, ...] = predictors.FRINGS_P_READINGS_MM,
     temperature_c: float = 20.0,
 ) -> tuple[list[GrainSizeSample], list[dict[str, Any]], list[str]]:
     """Read the sample files (globs expanded) and predict: (samples, records of :func:`sample_results`,
