@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from ..grains.classes import PAPER_CLASS_EDGES_MM  # re-exported: its home is gravelbed.grains.classes
 from ..io.atomic import atomic_write_text
 from .evaluator import EVALUATORS, _normal_quantile, fold_network, folded_forward, mlp_forward, rust_evaluator
 from .features import FRICTION_RANGE
@@ -83,7 +84,6 @@ __all__ = [
 
 FORMAT = "gravelbed-fnn"
 FORMAT_VERSION = 1
-PAPER_CLASS_EDGES_MM = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 FRACTION_SUM_TOL = 1e-3
 _PORE_EPS = 1e-6  # porosity is clipped into [eps, 1 - eps]
 
