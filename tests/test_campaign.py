@@ -402,6 +402,27 @@ def test_order_cheapest_runs_the_fewest_grains_first(tmp_path, monkeypatch):
         run_campaign(loaded, tmp_path / "d", executor="inline", log=lambda m: None, order="random")
 
 
+def test_families_runs_only_those_packings_and_tables_hold_every_packing(tmp_path, monkeypatch):
+    from gravelbed.workflows.campaign import runner
+
+    loaded = _design(tmp_path)
+    ran = []
+
+    def record(task, retry_failed=False):
+        ran.append(task)
+        return {"packing_id": task.packing_id, "status": "out_of_budget", "skipped": True}
+
+    monkeypatch.setattr(runner, "run_packing", record)
+    res = run_campaign(loaded, tmp_path / "c", executor="inline", log=lambda m: None, families=["lognormal"])
+    assert len(ran) == 2 and {t.point["family"] for t in ran} == {"lognormal"}
+    table = pd.read_parquet(res.table)
+    assert len(table) == 4 and set(table["family"]) == {"lognormal", "natural", "fuller"}
+    for bad in (["gravel"], []):
+        with pytest.raises(ValueError, match="families .* must be names of the design's families"):
+            run_campaign(loaded, tmp_path / "d", executor="inline", log=lambda m: None, families=bad)
+    assert not (tmp_path / "d").exists()
+
+
 def test_a_second_campaign_into_the_same_folder_is_refused_while_the_first_runs(tmp_path):
     """Two runs at once into one folder would run the same packings twice and race on their folders: the
     second is refused at once (one line, exit 2 in the CLI), naming the holder; nothing of the first is

@@ -41,6 +41,14 @@ def campaign(
             "short still spans every family)",
         ),
     ] = "design",
+    family: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--family",
+            help="run only this family's packings (repeatable; the tables still list every packing): "
+            "spend the CPU where the surrogate errs most first",
+        ),
+    ] = None,
     store: Annotated[
         Path | None,
         typer.Option(
@@ -90,6 +98,7 @@ def campaign(
                 retry_failed=retry_failed,
                 order=order,
                 collect_only=collect,
+                families=family,
                 progress=prog,
                 log=lambda m: out_console.print(m, highlight=False),
             )

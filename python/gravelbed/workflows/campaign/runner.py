@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -233,6 +233,7 @@ def run_campaign(
     store: str | Path | None = None,
     order: str = "design",
     collect_only: bool = False,
+    families: Sequence[str] | None = None,
 ) -> CampaignResult:
     """Run every packing of the design into ``outdir`` (resumable) and write the campaign tables.
 
@@ -244,6 +245,9 @@ def run_campaign(
     ends; committed with the design (``data/campaign/``), it carries a campaign across sessions and
     machines. ``order``: ``"design"`` (points in design order) or ``"cheapest"`` (fewest estimated grains
     first, ties in design order), so that a campaign stopped early still spans every family.
+    ``families``: run only the packings of these families (names of the design's families, e.g.
+    ``["bimodal"]``), to spend the CPU where the surrogate errs most first; the tables still hold every
+    packing (the others as found in ``outdir``/``store``, or pending).
     ``collect_only``: run no DEM; write the tables from the results already in ``outdir`` and in ``store``
     (a packing with neither is ``pending``): the shipped table is rebuilt this way from the committed store
     while a campaign still runs elsewhere. One run at a time per ``outdir``
@@ -263,13 +267,18 @@ def run_campaign(
     if executor == "local" and jobs * threads > _cores():
         raise ValueError(f"--jobs {jobs} × --threads {threads} exceeds the {_cores()} cores of this machine")
     tasks, points = plan_campaign(loaded, out, threads, store)
+    if families is not None:
+        known = sorted(points["family"].unique())
+        unknown = sorted(set(families) - set(known))
+        if unknown or not families:
+            raise ValueError(f"families = {list(families)}: must be names of the design's families {known}")
     with output_lock(out):
         return _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log,
-                           order, collect_only)  # fmt: skip
+                           order, collect_only, families)  # fmt: skip
 
 
 def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log, order,
-                collect_only) -> CampaignResult:  # fmt: skip
+                collect_only, families) -> CampaignResult:  # fmt: skip
     _prepare_outdir(loaded, out, points)
     n_in = int(points["in_budget"].sum())
     log(
@@ -279,7 +288,8 @@ def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_fai
     # one run per fingerprint (identical scenarios share their folder and result)
     unique: dict[str, PackingTask] = {}
     for t in tasks:
-        unique.setdefault(t.fingerprint, t)
+        if families is None or t.point["family"] in families:
+            unique.setdefault(t.fingerprint, t)
     status = CampaignStatus(total=len(unique))
     t_start = time.monotonic()
     notify = progress or (lambda s: None)
