@@ -169,7 +169,7 @@ def _sample_model(feature_set: str, seed: int = 3, y_scale: float = 0.03, K: int
     }
 
 
-@pytest.fixture(scope="module", params=["percentiles", "fractions"])
+@pytest.fixture(scope="module", params=["percentiles", "fractions", "fractions+percentiles"])
 def model_file(request, tmp_path_factory):
     path = tmp_path_factory.mktemp("model") / f"sample-{request.param}.json"
     path.write_text(json.dumps(_sample_model(request.param)))
@@ -338,8 +338,12 @@ def test_generated_code_matches_python_on_random_gsds(model_file, tmp_path, lang
     got, _, null_out = _run_driver(exe, tmp_path / lang, gsds)
     r = _check_agreement(m, got, gsds)
     code = r["code"]
-    for bits in (OK, OOR, FAR, OOR | FAR):  # every path exercised: inside, range only, far only, both
-        assert np.any((code & (OOR | FAR)) == bits), (bits, np.bincount(code))
+    paths = {bits for bits in (OK, OOR, FAR, OOR | FAR) if np.any((code & (OOR | FAR)) == bits)}
+    # every path exercised (inside, range only, far only, both) — but with all 25 inputs no random GSD is
+    # far from every training row and still inside every range; "far only" is the same generated code,
+    # exercised by the models of one feature set
+    need = {OK, OOR, OOR | FAR} | ({FAR} if len(m.features) < len(SAMPLE_DESCRIPTORS) else set())
+    assert paths >= need, (paths, np.bincount(code))
     assert null_out == (E_NFRAC if lang == "c" else 0)  # C: a NULL output pointer is refused
 
 

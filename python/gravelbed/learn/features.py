@@ -12,7 +12,10 @@ Two feature sets compete in model selection (:mod:`gravelbed.learn.sample_model`
 * ``fractions`` — the sixteen ½-φ class fractions of log2(D/D50) (they sum to 1; the model checks it),
   under identifier names (:data:`PSI_FRACTION_FEATURES`: ``frac_psi_-4_-3.5`` → ``frac_psi_m4_m3p5``),
   because a model file's input names must be identifiers (:mod:`gravelbed.learn.schema`: they are
-  printed into the generated C and Fortran).
+  printed into the generated C and Fortran);
+* ``fractions+percentiles`` — both: the fractions locate the modes on a ½-φ grid, the percentiles
+  place them continuously inside a class (held out by GSD on the design-v2 campaign, 32 units, α 0.1:
+  RMSE 0.00472 against 0.00489 for the fractions alone, Fuller 0.0020 against 0.0027).
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ PSI_FRACTION_FEATURES = [_identifier(c) for c in psi_fraction_names()]
 FEATURE_SETS: dict[str, list[str]] = {
     "percentiles": _PERCENTILES + FACTORS,
     "fractions": PSI_FRACTION_FEATURES + FACTORS,
+    "fractions+percentiles": PSI_FRACTION_FEATURES + _PERCENTILES + FACTORS,
 }
 
 

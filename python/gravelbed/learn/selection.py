@@ -1,7 +1,7 @@
 """Model choice for the sample-level surrogate by grouped cross-validation (issue 12, section 2).
 
 Candidates compete on the same grouped K-fold (all seeds of a GSD in one fold): the paper's small network
-(8 logistic units), a wider one (32 units) at three L2 penalties, on both feature sets; and two
+(8 logistic units), a wider one (32 units) at three L2 penalties, on every feature set; and two
 non-portable baselines for scale — scikit-learn's gradient boosting and a ridge regression on the same
 inputs. The portable candidate with the lowest out-of-fold RMSE is kept; the table says by how much it
 beats the others.
