@@ -127,6 +127,68 @@ def test_split_by_run_and_combine(beds, built, tmp_path):
         ds.combine([paths[1], paths[2]])
 
 
+def _profiles_written_and_read(snap, folder, z_planes, x_planes):
+    """The sections stage's profile files of one packing (sphere and section at once), read back."""
+    from gravelbed.io.tables import read_profile, write_profile
+
+    profs = {}
+    for axis, n in (("z", z_planes), ("x", x_planes)):
+        prof = se.profile(
+            snap,
+            axis=axis,
+            planes=n,
+            classify_by=("sphere", "section"),
+            class_edges_mm=ds.C1_EDGES_MM,
+            fines_mm=ds.C2_EDGE_MM,
+        )
+        path = folder / f"profile_{axis}.parquet"
+        write_profile(prof, path)
+        profs[axis] = read_profile(path)
+    return ds.PackingProfiles(ds.run_id_of(snap), profs)
+
+
+def test_datasets_from_the_profile_files_are_the_datasets_of_the_snapshots(beds, built, tmp_path):
+    """The reproduction's datasets stage reads the profile files. By sphere the files are byte-identical to
+    those computed from the snapshots; by section every column but the porosity is, and the porosity differs
+    in the last bits only (measured: 1.5 eps): the profile sums a plane's solid area over the classes of its
+    first classification (sphere), a section-only profile over the section classes."""
+    out, paths = built  # build_datasets(*beds, seed=7): sphere, 500 z- and 800 x-planes
+    for r in "bp":
+        (tmp_path / r).mkdir()
+    packs = [_profiles_written_and_read(b, tmp_path / r, 500, 800) for b, r in zip(beds, "bp", strict=True)]
+    new = ds.datasets_from_profiles(*packs, tmp_path / "sphere", seed=7)
+    assert sorted(new) == sorted(paths)
+    for n in paths:
+        assert new[n].read_bytes() == paths[n].read_bytes(), f"dataset-{n}"
+    assert (tmp_path / "sphere" / "index.json").read_bytes() == (out / "index.json").read_bytes()
+
+    old = ds.build_datasets(*beds, tmp_path / "old-section", seed=7, classify_by="section")
+    new = ds.datasets_from_profiles(*packs, tmp_path / "section", seed=7, classify_by="section")
+    worst = 0.0
+    for n in old:
+        (a, ma), (b, mb) = ds.load_dataset(old[n]), ds.load_dataset(new[n])
+        assert ma == mb and list(a.columns) == list(b.columns)
+        rest = [c for c in a.columns if c != "porosity"]
+        pd.testing.assert_frame_equal(a[rest], b[rest], check_exact=True)
+        pa, pb = a["porosity"].to_numpy(), b["porosity"].to_numpy()
+        worst = max(worst, float(np.abs(pa - pb).max()))
+    eps = np.finfo(float).eps  # porosity = 1 - A_s/A_t: rounding of the sum shows on the scale of 1
+    assert 0 < worst <= 4 * eps, f"porosity differs by {worst / eps} eps"
+
+
+def test_profiles_of_other_classes_are_refused(beds, tmp_path):
+    snap = beds[0]
+    wrong = {a: se.profile(snap, a, planes=20, class_edges_mm=(1.0, 2.0)) for a in ("z", "x")}
+    good = _profiles_written_and_read(beds[1], tmp_path, 20, 20)  # its run_id: percolation's
+    with pytest.raises(ValueError, match="bridging z-profile of .*class edges"):
+        ds.datasets_from_profiles(ds.PackingProfiles("b", wrong), good, tmp_path / "x")
+    with pytest.raises(ValueError, match="percolation x-profile of .*missing"):
+        ds.datasets_from_profiles(good, ds.PackingProfiles("p", {"z": good.profiles["z"]}), tmp_path / "x")
+    with pytest.raises(ValueError, match="same run_id"):
+        ds.datasets_from_profiles([good, good], good, tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+
+
 def test_random_split_counts():
     s = ds.random_split(500, seed=0)
     assert (s == "test").sum() == 100

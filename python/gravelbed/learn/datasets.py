@@ -31,8 +31,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -50,6 +51,8 @@ __all__ = [
     "feature_columns",
     "dataset_frame",
     "build_datasets",
+    "datasets_from_profiles",
+    "PackingProfiles",
     "load_dataset",
     "random_split",
     "split_by_run",
@@ -146,21 +149,42 @@ def dataset_frame(prof: pd.DataFrame, classification: int, run_id: str, classify
     return out
 
 
-def _packings(regime: str, snapshots) -> list:
-    """The packings of one regime as a list (one snapshot or a sequence of them), each a distinct run_id."""
-    snaps = list(snapshots) if isinstance(snapshots, (list, tuple)) else [snapshots]
-    if not snaps:
-        raise ValueError(f"{regime}: no packing given")
+def _distinct(run_ids: Sequence[str], regime: str) -> None:
+    """Refuse the same packing twice in one regime: a split by packing needs distinct ``run_id``\\ s."""
     seen: dict[str, int] = {}
-    for k, snap in enumerate(snaps):
-        rid = run_id_of(snap)
+    for k, rid in enumerate(run_ids):
         if rid in seen:
             raise ValueError(
                 f"{regime}: packings {seen[rid] + 1} and {k + 1} have the same run_id {rid!r} (the same "
                 "packing given twice?); a split by packing needs distinct packings"
             )
         seen[rid] = k
+
+
+def _packings(regime: str, snapshots) -> list:
+    """The packings of one regime as a list (one snapshot or a sequence of them), each a distinct run_id."""
+    snaps = list(snapshots) if isinstance(snapshots, (list, tuple)) else [snapshots]
+    if not snaps:
+        raise ValueError(f"{regime}: no packing given")
+    _distinct([run_id_of(s) for s in snaps], regime)
     return snaps
+
+
+class PackingProfiles(NamedTuple):
+    """The plane profiles of one packing: its ``run_id`` and ``{axis: profile}`` for ``"z"`` and ``"x"``.
+
+    A profile is a frame of :func:`gravelbed.analysis.sections.profile` computed with the paper's class
+    edges (``class_edges_mm=C1_EDGES_MM``, ``fines_mm=C2_EDGE_MM``), in memory or read back by
+    :func:`gravelbed.io.tables.read_profile` from the sections stage's ``profile_<regime>_<axis>.parquet``.
+    """
+
+    run_id: str
+    profiles: Mapping[str, pd.DataFrame]
+
+
+def _check_classify_by(classify_by: str) -> None:
+    if classify_by not in sections.CLASSIFY_BY:
+        raise ValueError(f"classify_by: {classify_by!r} is not allowed (allowed: 'sphere', 'section')")
 
 
 def build_datasets(
@@ -183,28 +207,118 @@ def build_datasets(
     of the planes of each packing (key [regime, axis], and [regime, axis, k] for the k-th further
     packing, so adding packings leaves the first one's split unchanged). All eight tables are computed
     before anything is written (an error leaves ``outdir`` untouched).
+
+    The profiles are computed here (``z_planes``/``x_planes`` planes, classified by ``classify_by`` only);
+    :func:`datasets_from_profiles` builds the same tables from profiles already computed, as the
+    reproduction's datasets stage does from the files of its sections stage.
     """
-    if classify_by not in sections.CLASSIFY_BY:
-        raise ValueError(f"classify_by: {classify_by!r} is not allowed (allowed: 'sphere', 'section')")
+    _check_classify_by(classify_by)
     snaps = {"bridging": _packings("bridging", bridging_snapshot)}
     snaps["percolation"] = _packings("percolation", percolation_snapshot)
+    run_ids = {regime: [run_id_of(s) for s in snaps[regime]] for regime in _REGIMES}
     nplanes = {"z": z_planes, "x": x_planes}
+
+    def profile_of(regime: str, k: int, axis: str) -> pd.DataFrame:
+        return sections.profile(
+            snaps[regime][k],
+            axis=axis,
+            planes=nplanes[axis],
+            classify_by=classify_by,
+            class_edges_mm=C1_EDGES_MM,
+            fines_mm=C2_EDGE_MM,
+            surface=surface,
+        )
+
+    return _write_datasets(run_ids, profile_of, outdir, seed, classify_by, test_fraction)
+
+
+def datasets_from_profiles(
+    bridging: PackingProfiles | Sequence[PackingProfiles],
+    percolation: PackingProfiles | Sequence[PackingProfiles],
+    outdir,
+    seed: int = 0,
+    classify_by: str = "sphere",
+    test_fraction: float = 0.2,
+) -> dict[int, Path]:
+    """Write Dataset-1..8 and ``index.json`` to ``outdir`` from profiles computed before; returns {n: path}.
+
+    Parameters
+    ----------
+    bridging, percolation
+        The packings of each regime, one or a sequence (distinct ``run_id``\\ s), each with its z- and
+        x-profile holding the ``f<j>_<classify_by>`` columns of the paper's class edges (a profile
+        computed with ``classify_by=("sphere", "section")`` serves both classifications).
+    outdir
+        Folder of the tables (created by the writer).
+    seed, test_fraction
+        The seeded random split of the planes, as in :func:`build_datasets`.
+    classify_by
+        Which fractions of the profile the features are: ``"sphere"`` or ``"section"``.
+
+    Returns
+    -------
+    dict[int, Path]
+        Dataset number -> the Parquet file written.
+
+    The tables are those :func:`build_datasets` writes from the snapshots with the same plane counts, with
+    one difference in the last bits: the ``porosity`` column is the profile's, and ``profile`` sums a
+    plane's solid area over the classes of its first classification, so a profile computed with
+    ``("sphere", "section")`` gives the ``classify_by="section"`` datasets a porosity within a few ulp of
+    the one ``build_datasets(classify_by="section")`` computes (tests/test_datasets.py measures it);
+    with ``classify_by="sphere"`` the files are byte-identical.
+    """
+    _check_classify_by(classify_by)
+    given = {"bridging": bridging, "percolation": percolation}
+    packs: dict[str, list[PackingProfiles]] = {}
+    for regime in _REGIMES:
+        g = given[regime]
+        packs[regime] = [g] if isinstance(g, PackingProfiles) else list(g)
+        if not packs[regime]:
+            raise ValueError(f"{regime}: no packing given")
+        _distinct([p.run_id for p in packs[regime]], regime)
+        for p in packs[regime]:
+            for axis in _AXES:
+                _check_profile(p.profiles.get(axis), regime, axis, p.run_id)
+    run_ids = {regime: [p.run_id for p in packs[regime]] for regime in _REGIMES}
+
+    def profile_of(regime: str, k: int, axis: str) -> pd.DataFrame:
+        return packs[regime][k].profiles[axis]
+
+    return _write_datasets(run_ids, profile_of, outdir, seed, classify_by, test_fraction)
+
+
+def _check_profile(prof, regime: str, axis: str, rid: str) -> None:
+    """A profile of the right axis with the paper's class edges (else its f<j> columns mean other classes)."""
+    where = f"{regime} {axis}-profile of {rid}"
+    if prof is None:
+        raise ValueError(f"{where}: missing (each packing needs a 'z' and an 'x' profile)")
+    meta = prof.attrs.get("gravelbed") or {}
+    if meta.get("axis") != axis:
+        raise ValueError(f"{where}: its metadata says axis {meta.get('axis')!r}")
+    edges = [float(e) for e in meta.get("class_edges_mm") or []]
+    if edges != [float(e) for e in C1_EDGES_MM] or meta.get("fines_mm") != float(C2_EDGE_MM):
+        raise ValueError(
+            f"{where}: class edges {edges} mm, fines {meta.get('fines_mm')} mm; the datasets need "
+            f"{list(C1_EDGES_MM)} mm and {C2_EDGE_MM} mm"
+        )
+
+
+def _write_datasets(
+    run_ids: Mapping[str, Sequence[str]],
+    profile_of: Callable[[str, int, str], pd.DataFrame],
+    outdir,
+    seed: int,
+    classify_by: str,
+    test_fraction: float,
+) -> dict[int, Path]:
+    """The eight tables from ``profile_of(regime, k, axis)`` of each packing k, checked, then written."""
     tables: dict[int, tuple[pd.DataFrame, dict]] = {}
     for ri, regime in enumerate(_REGIMES):
         for ai, axis in enumerate(_AXES):
             parts: dict[int, list[pd.DataFrame]] = {1: [], 2: []}
             packings = []
-            for k, snap in enumerate(snaps[regime]):
-                rid = run_id_of(snap)
-                prof = sections.profile(
-                    snap,
-                    axis=axis,
-                    planes=nplanes[axis],
-                    classify_by=classify_by,
-                    class_edges_mm=C1_EDGES_MM,
-                    fines_mm=C2_EDGE_MM,
-                    surface=surface,
-                )
+            for k, rid in enumerate(run_ids[regime]):
+                prof = profile_of(regime, k, axis)
                 pmeta = prof.attrs["gravelbed"]
                 if not np.isfinite(prof["porosity"].to_numpy()).all():
                     raise ValueError(
@@ -245,7 +359,7 @@ def build_datasets(
                     "target": "porosity",
                     "class_edges_mm": list(C1_EDGES_MM) if classification == 1 else [C2_EDGE_MM],
                     "classify_by": classify_by,
-                    "planes": int(nplanes[axis]),
+                    "planes": packings[0]["rows"],
                     "empty_planes": sum(p["empty_planes"] for p in packings),
                     "split": {"method": "random-planes", "test_fraction": test_fraction, "key": [ri, ai]},
                     "seed": seed,
