@@ -10,7 +10,8 @@ Stages, each in its own folder under OUTDIR with a ``manifest.json`` beside its 
 
     dem/bridging, dem/percolation   scenario -> snapshot.h5 (gravel pack, fines fed and settled)
     sections                        profile_<regime>_<axis>.parquet (eqs 5-10), slabs_<regime>.parquet
-    datasets                        dataset-1...8.parquet, index.json (gravelbed.datasets.build_datasets)
+    datasets                        dataset-1...8.parquet, index.json, from the sections stage's profile files
+                                    (gravelbed.learn.datasets.datasets_from_profiles)
     fnn/dataset-<n>                 model.json, report.json, predictions.parquet (gravelbed.learn.training)
     report                          OUTDIR/tables.md, OUTDIR/figures/*.png, OUTDIR/summary.json
 
@@ -272,23 +273,37 @@ def _sections_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings)
 # stage: datasets
 
 
-def _datasets_stage(pipe: Stages, snaps: dict[str, Path], st: ReproduceSettings) -> StageResult:
+def _datasets_stage(
+    pipe: Stages, snaps: dict[str, Path], sec: StageResult, st: ReproduceSettings
+) -> StageResult:
+    """Dataset-1...8 from the profile files of the sections stage (not computed a second time).
+
+    The snapshots are read only for the packings' ``run_id``. The sections stage classifies by sphere and
+    by section at once, and a profile's porosity is summed over the classes of its first classification,
+    so with ``classify_by="section"`` the porosity column is the sphere-summed one, within a few ulp of a
+    section-only profile's (see :func:`gravelbed.learn.datasets.datasets_from_profiles`)."""
+    from ..io.tables import read_profile
     from ..learn import datasets
     from ..snapshot import Snapshot
 
     outputs = [f"dataset-{n}.parquet" for n in datasets.DATASETS] + ["index.json"]
+    profiles = {r: {a: sec.folder / f"profile_{r}_{a}.parquet" for a in ("z", "x")} for r in REGIMES}
 
     def run(folder: Path) -> None:
-        b = Snapshot.load(snaps["bridging"])
-        p = Snapshot.load(snaps["percolation"])
-        datasets.build_datasets(
-            b, p, folder, st.z_planes, st.x_planes, seed=st.split_seed, classify_by=st.classify_by
+        packs = {
+            r: datasets.PackingProfiles(
+                datasets.run_id_of(Snapshot.load(snaps[r])),
+                {a: read_profile(path) for a, path in profiles[r].items()},
+            )
+            for r in REGIMES
+        }
+        datasets.datasets_from_profiles(
+            packs["bridging"], packs["percolation"], folder, seed=st.split_seed, classify_by=st.classify_by
         )
 
     inputs = {
-        "snapshots": {r: file_sha256(p) for r, p in snaps.items()},
-        "z_planes": st.z_planes,
-        "x_planes": st.x_planes,
+        "profiles": {f"{r}_{a}": file_sha256(path) for r in REGIMES for a, path in profiles[r].items()},
+        "snapshots": {r: file_sha256(p) for r, p in snaps.items()},  # the run_ids
         "classify_by": st.classify_by,
         "split_seed": st.split_seed,
     }
@@ -496,7 +511,7 @@ def reproduce(
     sec = _sections_stage(pipe, snaps, st)
     if last < 2:
         return pipe.results
-    ds = _datasets_stage(pipe, snaps, st)
+    ds = _datasets_stage(pipe, snaps, sec, st)
     if last < 3:
         return pipe.results
     fnn = {n: _fnn_stage(pipe, n, ds.folder / f"dataset-{n}.parquet", st) for n in PAPER_TABLES}
