@@ -36,6 +36,10 @@ and +inf at the ends.
 Cost: each sphere is paired only with the planes inside its extent (two ``searchsorted`` calls on the
 sorted plane positions), so the work is O(N log K + number of cuts) and memory is bounded by processing the
 spheres in chunks.
+
+Size (~650 lines, over the package's ~600): one job, planes through a packing (eqs 5-10). The bed
+geometry, the periodic images and the plane region are the inputs of the one kernel (``_solid_areas``)
+and only of it; slab volumes, the other cut, already live in :mod:`gravelbed.analysis.slabs`.
 """
 
 from __future__ import annotations

@@ -41,6 +41,10 @@ Statistics:
   σg = 2^σφ, Sk_g = −Sk_φ, K_g = K_φ. Kurtosis is not the excess (3 for a normal distribution).
 * D10 … D90, Cu = D60/D10 and Cc = D30²/(D10·D60) (the uniformity and curvature coefficients of the
   Unified Soil Classification, ASTM D2487).
+
+Size (~680 lines, over the package's ~600): one job, what one sample says. The scales and the Folk & Ward
+/ moment statistics are the vocabulary of ``GrainSizeSample`` and have no other user of their own; split
+off they would be one module importing the other for every line.
 """
 
 from __future__ import annotations
