@@ -350,15 +350,6 @@ def analyse_snapshot(snapshot, slabs: int = 20, fines_mm: float = 2.0) -> Infilt
     )
 
 
-def profile_figure(results: dict[str, InfiltrationProfile], path) -> None:
-    """Fine fraction and porosity vs depth below the gravel surface of one or more beds (label -> result),
-    with each bed's verdict in the legend; .png/.pdf/.svg by suffix, written atomically. Drawn by
-    :func:`gravelbed.plots.paper.infiltration_profiles_figure`."""
-    from ..plots.paper import infiltration_profiles_figure
-
-    infiltration_profiles_figure(results, path)
-
-
 # ---------------------------------------------------------------------------------------------------------
 # command line
 

@@ -77,8 +77,9 @@ def profile_cmd(
     def go():
         import pandas as pd
 
-        from ..analysis.infiltration import InfiltrationProfile, analyse_snapshot, profile_figure
+        from ..analysis.infiltration import InfiltrationProfile, analyse_snapshot
         from ..io.atomic import atomic_write_text
+        from ..plots.paper import infiltration_profiles_figure
         from ..snapshot import Snapshot
 
         results: dict[str, InfiltrationProfile] = {}
@@ -114,6 +115,6 @@ def profile_cmd(
             frames = [r.profile.assign(bed=label) for label, r in results.items()]
             atomic_write_text(csv, pd.concat(frames).to_csv(index=False))
         if plot is not None:
-            profile_figure(results, plot)
+            infiltration_profiles_figure(results, plot)
 
     guard(go)

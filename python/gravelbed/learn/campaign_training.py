@@ -12,13 +12,13 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from collections.abc import Callable
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .campaign_data import SHIPPED_DESIGN, CampaignData, load_campaign, shipped_path
+from .portable import SHIPPED_MODEL, shipped_model_path  # re-exported: their home is learn.portable
 from .sample_model import SamplePorosityRegressor
 
 __all__ = [
@@ -31,13 +31,6 @@ __all__ = [
 
 #: the candidate grouped CV chose on design-v1 (docs/surrogate.md), used by ``select=False``
 DEFAULT_PARAMS = {"feature_set": "fractions", "hidden": 8, "alpha": 0.1}
-#: file name of the shipped sample-level model in the package data (``gravelbed/data/models/``)
-SHIPPED_MODEL = "porosity-sample-v2.json"
-
-
-def shipped_model_path() -> Path:
-    """The shipped default model of ``gravelbed porosity``, ``predict``, ``model-input`` and ``export``."""
-    return Path(str(resources.files("gravelbed") / "data" / "models" / SHIPPED_MODEL))
 
 
 def _records(df) -> list[dict[str, Any]]:

@@ -33,6 +33,8 @@ from __future__ import annotations
 import json
 import os
 import warnings
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -356,12 +358,17 @@ def load_model(path: str | os.PathLike) -> PortableModel:
     return PortableModel.load(path)
 
 
-def shipped_model_path():
-    """Path of the shipped sample-level model (package data ``gravelbed/data/models/``), the default of
-    ``gravelbed porosity``, ``predict``, ``model-input``, ``report`` and the Python API."""
-    from .campaign_training import shipped_model_path as _path
+#: file name of the shipped sample-level model in the package data (``gravelbed/data/models/``)
+SHIPPED_MODEL = "porosity-sample-v2.json"
 
-    return _path()
+
+def shipped_model_path() -> Path:
+    """Path of the shipped sample-level model (package data ``gravelbed/data/models/``), the default of
+    ``gravelbed porosity``, ``predict``, ``model-input``, ``export``, ``report`` and the Python API.
+
+    Its one home: the training of the shipped model (:mod:`gravelbed.learn.campaign_training`) re-exports
+    it, so that the numpy-only model does not import the training module."""
+    return Path(str(resources.files("gravelbed") / "data" / "models" / SHIPPED_MODEL))
 
 
 def load_shipped_model() -> PortableModel:
