@@ -26,6 +26,8 @@ fn cpu_seconds() -> f64 {
     t.tv_sec as f64 + 1e-9 * t.tv_nsec as f64
 }
 
+/// A network of K members of `hidden` units; m = 1 (the ensemble mean), K (the members: B
+/// block-diagonal, as `fold_network` builds it) or any other m (B dense).
 fn net(p: usize, hidden: usize, k: usize, m: usize) -> FoldedNet {
     let h = hidden * k;
     let a: Vec<f64> = (0..p * h)
@@ -33,7 +35,13 @@ fn net(p: usize, hidden: usize, k: usize, m: usize) -> FoldedNet {
         .collect();
     let c: Vec<f64> = (0..h).map(|j| ((j * 13 % 7) as f64 / 7.0) - 0.5).collect();
     let b: Vec<f64> = (0..h * m)
-        .map(|i| ((i * 29 % 31) as f64 / 31.0) - 0.5)
+        .map(|i| {
+            if m == k && m > 1 && (i / m) / hidden != i % m {
+                0.0 // member (i % m) reads only its own units
+            } else {
+                ((i * 29 % 31) as f64 / 31.0) - 0.5
+            }
+        })
         .collect();
     FoldedNet::new(&a, [p, h], &c, &b, [h, m], &vec![0.3; m]).unwrap()
 }
@@ -52,6 +60,8 @@ fn main() {
         ("3 in, 8 hidden, K=5 mean", 3, 8, 5, 1),
         ("3 in, 8 hidden, K=5 members", 3, 8, 5, 5),
         ("v2-like 12 in, 16 hidden, K=5 mean", 12, 16, 5, 1),
+        ("shipped v2 18 in, 32 hidden, K=5 mean", 18, 32, 5, 1),
+        ("shipped v2 18 in, 32 hidden, K=5 members", 18, 32, 5, 5),
     ] {
         if std::env::args().nth(3).is_some_and(|f| !name.contains(&f)) {
             continue;

@@ -14,25 +14,32 @@
 //! and how fast it is depends on how a numpy build vectorises that one function; the surrogate
 //! must predict at least 1e7 rows/s. Here
 //!
-//! * rows are evaluated [`BLOCK_ROWS`] at a time with the row as the innermost loop, so the
-//!   compiler vectorises every step (both matrix products and the activation) over rows;
-//! * the activation is [`tanh`], a branch-free `expm1`-based formula (exponent-bit scaling and a
-//!   degree-13 polynomial) that vectorises like any arithmetic (measured max error against
-//!   `f64::tanh` over all of R: see [`tanh`]);
-//! * the same code is compiled three times (portable x86-64 = SSE2, AVX2, AVX-512F; see
+//! * the network is evaluated in its logistic form (tanh(t) = 2 logistic(2t) - 1, folded into
+//!   the weights once, see [`FoldedNet`]) with a branch-free, division-free [`logistic`]
+//!   (Cody-Waite exponential, degree-11 polynomial, polynomial reciprocal refined by
+//!   multiply-adds; max absolute error 3.3e-16) that vectorises like any arithmetic;
+//! * rows are evaluated in tiles of 8 rows x 8 (AVX-512) or 4 (AVX2) hidden units held in
+//!   registers (explicit intrinsics: each input vector is loaded once per unit group), with
+//!   fused multiply-adds;
+//! * the second layer skips the zeros of the block-diagonal B that `fold_network` builds for the
+//!   members (each output reads only the range of hidden units holding its nonzero weights);
+//! * the same code is compiled three times (portable x86-64 = SSE2, AVX2 + FMA, AVX-512F; see
 //!   [`Kernel`]) and the widest the CPU has is picked at run time, so no `target-cpu` flag is
 //!   needed and the library runs on any x86-64 (and any other architecture, portably);
 //! * row chunks of [`CHUNK_ROWS`] run in parallel on the current rayon pool.
+//!
+//! (The vectorised [`tanh`] of the earlier evaluator stays available, with its accuracy tests.)
 //!
 //! The crate also holds the checks that run on every prediction of a sample-level model: the
 //! one-pass input checks ([`checks`]) and the applicability domain's exact, pruned
 //! nearest-training-row distance ([`domain`]).
 //!
-//! Determinism: every row is computed by the same sequence of IEEE-754 operations (Rust never
-//! fuses a multiply and an add into an FMA on its own, nor reorders floating-point sums), with no
+//! Determinism: every row is computed by the same sequence of IEEE-754 operations (fused
+//! multiply-adds written out explicitly; Rust never fuses or reorders on its own), with no
 //! operation mixing rows. The result of a row is therefore bit-identical whatever the chunking,
-//! the thread count, the position of the row in its block, and the kernel (SSE2, AVX2 or
-//! AVX-512): the tests check all of these bitwise.
+//! the thread count, the position of the row in its tile, and the kernel among AVX2 and AVX-512;
+//! the portable kernel on x86-64 (no FMA) differs from them by rounding only (<= 1e-14 in the
+//! tests). The tests check all of these.
 //!
 //! ```
 //! use gravelbed_surrogate::FoldedNet;
@@ -40,7 +47,7 @@
 //! let net = FoldedNet::new(&[1.0, -1.0], [1, 2], &[0.0, 0.0], &[1.0, 1.0], [2, 1], &[0.5]).unwrap();
 //! let mut y = [0.0; 3];
 //! net.forward(&[0.3, -2.0, 7.0], &mut y).unwrap();
-//! assert_eq!(y, [0.5; 3]);
+//! assert!(y.iter().all(|v| (v - 0.5).abs() < 1e-15));
 //! ```
 
 use rayon::prelude::*;
@@ -52,9 +59,9 @@ pub mod domain;
 pub use checks::{check_inputs, InputProblem, InputSummary};
 pub use domain::{DomainCheck, DomainIndex, SearchStats};
 
-/// Rows evaluated together by one pass of the kernel: the innermost loops run over these rows,
-/// so they become 2 (SSE2), 4 (AVX2) or 8 (AVX-512) lanes wide with several vectors in flight.
-pub const BLOCK_ROWS: usize = 16;
+/// Rows evaluated together by one tile of the AVX2 and AVX-512 kernels (4 for the portable one):
+/// the innermost dimension, one AVX-512 register or two AVX2 ones per hidden unit.
+pub const BLOCK_ROWS: usize = 8;
 
 /// Rows per parallel task (a multiple of [`BLOCK_ROWS`]); inputs of at most this many rows are
 /// evaluated on the calling thread without waking the pool.
@@ -190,6 +197,138 @@ fn tanh_generic(v: &mut [f64]) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// the network's activation: the logistic function, division-free
+// ---------------------------------------------------------------------------------------------
+
+/// Largest |v| the logistic's exponential is evaluated at: e^-700 = 1e-304 is still a normal
+/// number, and beyond it 1/(1 + e^|v|) is below 1e-304 (the clamp changes the result by less).
+const LOGISTIC_V_MAX: f64 = 700.0;
+/// e^r on |r| <= ln2/2 (1 + 1e-4): Chebyshev interpolation of degree 11, coefficients of r^0..r^11
+/// rounded to f64 (computed with mpmath at 40 digits; truncation error 1.6e-17 relative).
+const EXP_POLY: [f64; 12] = [
+    1.0,
+    1.0,
+    0.500_000_000_000_001_9,
+    0.166_666_666_666_666_8,
+    0.041_666_666_666_487_95,
+    0.008_333_333_333_319_589,
+    0.001_388_888_895_235_286_3,
+    0.000_198_412_698_900_764_03,
+    2.480_148_544_156_131_3e-5,
+    2.755_724_088_722_987e-6,
+    2.763_265_472_252_779e-7,
+    2.511_004_920_481_865_8e-8,
+];
+/// 1/g on 1 <= g <= 2: the polynomial p of degree 3 with 1 - g p(g) = T4(2g - 3) / T4(-3) (the
+/// minimax relative error, 1.7e-3); two refinements follow (see [`logistic`]).
+const RCP_POLY: [f64; 4] = [
+    2.828_422_876_949_74,
+    -2.939_341_421_143_847_6,
+    1.331_022_530_329_289_5,
+    -0.221_837_088_388_214_9,
+];
+
+/// a * b + c, fused (one rounding) when `FMA`, else a multiply and an add.
+#[inline(always)]
+fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Whether the portable kernel fuses multiply-adds: where the compile target has hardware FMA
+/// (aarch64 always; x86-64 only when built with `target-feature=+fma`). The x86-64 baseline has
+/// none and `f64::mul_add` would be a slow library call there.
+const PORTABLE_FMA: bool = cfg!(any(target_arch = "aarch64", target_feature = "fma"));
+
+/// The logistic function 1 / (1 + e^-v), the activation the evaluator runs (the folded network's
+/// tanh(t) is 2 logistic(2t) - 1, folded into the weights by [`FoldedNet::new`]).
+///
+/// Branch-free and without a division, so that a loop over it vectorises into multiply-adds only:
+/// with x = min(|v|, 700), f = e^-x = 2^-k e^-r (k = round(x / ln2), Cody-Waite reduction,
+/// degree-11 polynomial), g = 1 + f in (1, 2], 1/g from a degree-3 minimax polynomial refined by
+/// one Newton and one third-order step (relative error 1.7e-3 -> 2.9e-6 -> 2.5e-17), and
+/// logistic(v) = 1/g for v >= 0, f/g for v < 0.
+///
+/// Accuracy against the logistic computed with `f64::exp` on a dense grid, log grids and random
+/// values over all of R (tests/logistic.rs): max absolute error 3.3e-16, 3 ulp of values near 1,
+/// relative 4.4e-16 down to v = -700, fused or not (the network sums these
+/// values times its output weights, so an output's error is at most 3.3e-16 times the sum of
+/// |B|, plus the rounding of the sums). NaN -> NaN, +inf -> 1, -inf -> e^-700.
+///
+/// `FMA` chooses fused multiply-adds (the AVX2 and AVX-512 kernels; the same bits on both) or
+/// separate multiplies and adds (the portable kernel on x86-64): the two differ by rounding only.
+#[inline(always)]
+pub fn logistic_with<const FMA: bool>(v: f64) -> f64 {
+    let mut l = [v];
+    logistic_lanes::<FMA, 1>(&mut l);
+    l[0]
+}
+
+/// [`logistic_with`] on N values at once, written step by step over the lanes (as
+/// `tanh_lanes`): each step is one simple loop over N independent values, which the compiler
+/// vectorises; the steps per value are those of the scalar form, so the bits are the same.
+#[inline(always)]
+fn logistic_lanes<const FMA: bool, const N: usize>(v: &mut [f64; N]) {
+    let mut w = [0.0f64; N];
+    for (w, &u) in w.iter_mut().zip(v.iter()) {
+        let a = u.abs();
+        // `>` is false for NaN, so NaN passes the clamp and propagates to the result.
+        *w = -(if a > LOGISTIC_V_MAX {
+            LOGISTIC_V_MAX
+        } else {
+            a
+        });
+    }
+    let mut s = [0.0f64; N]; // 2^k
+    let mut r = [0.0f64; N]; // w - k ln2
+    for ((s, r), &w) in s.iter_mut().zip(r.iter_mut()).zip(w.iter()) {
+        let t = madd::<FMA>(w, LOG2E, ROUND_MAGIC);
+        let k = t - ROUND_MAGIC; // -round(|v| / ln2), in -1010..=0
+        let rr = madd::<FMA>(k, -LN2_HI, w);
+        *r = madd::<FMA>(k, -LN2_LO, rr);
+        // k as an integer = the low bits of t (two's complement); 2^k has biased exponent k + 1023
+        *s = f64::from_bits(
+            t.to_bits()
+                .wrapping_add(1023u64.wrapping_sub(ROUND_MAGIC.to_bits()))
+                << 52,
+        );
+    }
+    let mut q = [EXP_POLY[11]; N];
+    for &cf in EXP_POLY[..11].iter().rev() {
+        for (q, &r) in q.iter_mut().zip(r.iter()) {
+            *q = madd::<FMA>(*q, r, cf);
+        }
+    }
+    let mut g = [0.0f64; N];
+    for ((g, q), &s) in g.iter_mut().zip(q.iter_mut()).zip(s.iter()) {
+        *q *= s; // f = e^-|v| in [1e-304, 1]
+        *g = 1.0 + *q; // in (1, 2]
+    }
+    let mut y = [RCP_POLY[3]; N];
+    for &cf in RCP_POLY[..3].iter().rev() {
+        for (y, &g) in y.iter_mut().zip(g.iter()) {
+            *y = madd::<FMA>(*y, g, cf);
+        }
+    }
+    for (((u, &y), &g), &f) in v.iter_mut().zip(y.iter()).zip(g.iter()).zip(q.iter()) {
+        let e = madd::<FMA>(-g, y, 1.0); // Newton: y (1 + e), error e^2
+        let y = madd::<FMA>(y, e, y);
+        let e = madd::<FMA>(-g, y, 1.0); // third order: y (1 + e + e^2), error e^3
+        let y = madd::<FMA>(y, madd::<FMA>(e, e, e), y);
+        let num = if *u >= 0.0 { 1.0 } else { f };
+        *u = num * y;
+    }
+}
+
+/// [`logistic_with`] as the AVX2 and AVX-512 kernels compute it (fused multiply-adds).
+pub fn logistic(v: f64) -> f64 {
+    logistic_with::<true>(v)
+}
+
+// ---------------------------------------------------------------------------------------------
 // errors
 // ---------------------------------------------------------------------------------------------
 
@@ -225,15 +364,17 @@ impl std::error::Error for EvalError {}
 // kernels (one generic body, compiled for several instruction sets)
 // ---------------------------------------------------------------------------------------------
 
-/// Instruction set the evaluator is compiled for. All kernels give bit-identical results (same
-/// IEEE operations in the same order, no FMA); they differ only in vector width.
+/// Instruction set the evaluator is compiled for. The AVX2 and AVX-512 kernels give bit-identical
+/// results (the same IEEE operations in the same order, fused multiply-adds); the portable one
+/// fuses them only where the compile target has FMA (aarch64), else it differs from them by
+/// rounding (a few 1e-16; tested).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Kernel {
     /// Baseline of the target (SSE2 on x86-64): runs everywhere.
     Portable,
-    /// x86-64 with AVX2 (4 f64 lanes).
+    /// x86-64 with AVX2 and FMA (4 f64 lanes).
     Avx2,
-    /// x86-64 with AVX-512F (8 f64 lanes).
+    /// x86-64 with AVX-512F (8 f64 lanes; FMA is part of AVX-512F).
     Avx512,
 }
 
@@ -243,7 +384,10 @@ impl Kernel {
         match self {
             Kernel::Portable => true,
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            Kernel::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
             #[cfg(not(target_arch = "x86_64"))]
@@ -267,8 +411,16 @@ impl Kernel {
             .unwrap_or(Kernel::Portable)
     }
 
-    /// Apply [`tanh`] to every value in place with this kernel (the evaluator's activation step,
-    /// exposed for tests and benchmarks).
+    /// Whether this kernel fuses multiply-adds (see [`logistic_with`]).
+    pub fn fused(self) -> bool {
+        match self {
+            Kernel::Portable => PORTABLE_FMA,
+            Kernel::Avx2 | Kernel::Avx512 => true,
+        }
+    }
+
+    /// Apply [`tanh`] to every value in place with this kernel (exposed for tests and
+    /// benchmarks; the evaluator itself runs [`logistic_with`]).
     pub fn tanh_in_place(self, v: &mut [f64]) -> Result<(), EvalError> {
         if !self.is_available() {
             return Err(EvalError::KernelUnavailable(self));
@@ -284,6 +436,23 @@ impl Kernel {
         Ok(())
     }
 
+    /// Apply the evaluator's activation [`logistic_with`] to every value in place with this kernel
+    /// (the same bits as the evaluator computes; for tests and benchmarks).
+    pub fn logistic_in_place(self, v: &mut [f64]) -> Result<(), EvalError> {
+        if !self.is_available() {
+            return Err(EvalError::KernelUnavailable(self));
+        }
+        match self {
+            // SAFETY (both arms): the CPU supports the instruction set, checked just above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { logistic_avx2(v) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { logistic_avx512(v) },
+            _ => logistic_slice::<PORTABLE_FMA>(v),
+        }
+        Ok(())
+    }
+
     /// Evaluate whole rows `x` (row-major, `net.inputs()` per row) into `out` (`net.outputs()` per
     /// row) on the calling thread. The caller has checked the sizes and availability.
     fn rows(self, net: &FoldedNet, x: &[f64], out: &mut [f64]) {
@@ -293,13 +462,19 @@ impl Kernel {
             Kernel::Avx2 => unsafe { rows_avx2(net, x, out) },
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => unsafe { rows_avx512(net, x, out) },
-            _ => rows_generic(net, x, out),
+            _ => rows_generic::<PORTABLE_FMA, 4, 4, 16>(
+                net,
+                x,
+                out,
+                layer1_portable::<PORTABLE_FMA, 4, 4, 16>,
+                layer2_portable::<PORTABLE_FMA, 4>,
+            ),
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn tanh_avx2(v: &mut [f64]) {
     tanh_generic(v)
 }
@@ -311,83 +486,288 @@ fn tanh_avx512(v: &mut [f64]) {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
+fn logistic_avx2(v: &mut [f64]) {
+    logistic_slice::<true>(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn logistic_avx512(v: &mut [f64]) {
+    logistic_slice::<true>(v)
+}
+
+/// [`logistic_lanes`] over a slice, 32 values at a time (a short tail is padded).
+#[inline(always)]
+fn logistic_slice<const FMA: bool>(v: &mut [f64]) {
+    let mut chunks = v.chunks_exact_mut(32);
+    for c in &mut chunks {
+        let c: &mut [f64; 32] = c.try_into().expect("chunk of 32");
+        logistic_lanes::<FMA, 32>(c);
+    }
+    let tail = chunks.into_remainder();
+    if !tail.is_empty() {
+        let mut pad = [0.0f64; 32];
+        pad[..tail.len()].copy_from_slice(tail);
+        logistic_lanes::<FMA, 32>(&mut pad);
+        let n = tail.len();
+        tail.copy_from_slice(&pad[..n]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
 fn rows_avx2(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
-    rows_generic(net, x, out)
+    // 8 rows = 2 vectors per hidden unit, 4 units: 8 accumulators of the 16 registers
+    // (the closures inherit this function's target features)
+    rows_generic::<true, 8, 4, 32>(
+        net,
+        x,
+        out,
+        |xt, w, c, acc| layer1_avx2(xt, w, c, acc),
+        |h, b, d| layer2_avx2(h, b, d),
+    )
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn rows_avx512(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
-    rows_generic(net, x, out)
+    // 8 rows = 1 vector per hidden unit, 8 units: 8 accumulators of the 32 registers
+    // (the closures inherit this function's target features)
+    rows_generic::<true, 8, 8, 64>(
+        net,
+        x,
+        out,
+        |xt, w, c, acc| layer1_avx512(xt, w, c, acc),
+        |h, b, d| layer2_avx512(h, b, d),
+    )
 }
 
-/// The evaluator proper, for any number of rows, in blocks of BLOCK_ROWS rows:
-/// transpose the block's inputs (rows innermost), t[j] = (sum_i x_i A[i, j]) + c[j] (i in order),
-/// tanh, y[m] = (sum_j tanh(t[j]) B[j, m]) + d[m] (j in order). A short last block is padded
-/// with zero rows whose results are dropped, so every row takes exactly the same operations.
+/// The evaluator proper, for any number of rows, in tiles of R rows (the innermost, vectorised
+/// dimension) and J hidden units (J independent accumulators in registers, each input vector
+/// loaded once for J units):
+///
+/// 1. transpose the tile's inputs (rows innermost);
+/// 2. per group of J units: v[j] = fma chain c2[j] + x_0 a2[0, j] + x_1 a2[1, j] + ... (inputs in
+///    order), then the activation [`logistic_with`] on the J x R values, into a buffer;
+/// 3. per output k: y = d2[k] + b2[j0, k] s[j0] + ... over the units j0..j1 of its nonzero weights
+///    only (a member's block of the block-diagonal B of `fold_network`), units in order.
+///
+/// A short last tile is padded with zero rows whose results are dropped, hidden units are padded
+/// to a multiple of J with zero weights whose results are never read: every row takes exactly the
+/// same operations whatever R, J, its position and the chunking, so the result is the same bits
+/// for any thread count and for kernels of the same `FMA`.
 #[inline(always)]
-fn rows_generic(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
-    const R: usize = BLOCK_ROWS;
-    let (p, h, m) = (net.inputs, net.hidden, net.outputs);
+fn rows_generic<const FMA: bool, const R: usize, const J: usize, const N: usize>(
+    net: &FoldedNet,
+    x: &[f64],
+    out: &mut [f64],
+    layer1: impl Fn(&[[f64; R]], &[f64], &[f64; J], &mut [f64; N]),
+    layer2: impl Fn(&[[f64; R]], &[f64], f64) -> [f64; R],
+) {
+    let (p, m) = (net.inputs, net.outputs);
+    let hp = net.c2.len(); // hidden units padded to a multiple of UNIT_TILE (so of J)
+    debug_assert!(N == R * J && UNIT_TILE.is_multiple_of(J) && hp.is_multiple_of(UNIT_TILE));
     let n = x.len() / p;
-    let mut xt = vec![0.0f64; p * R]; // xt[i * R + r] = x[row r of the block, input i]
-    let mut hid = vec![0.0f64; h * R]; // hid[j * R + r]
+    let mut xt = vec![[0.0f64; R]; p]; // xt[i][r] = x[row r of the tile, input i]
+    let mut hid = vec![[0.0f64; R]; hp]; // hid[j][r]
+    let mut wg = vec![0.0f64; p * J]; // one unit group's weights, wg[i * J + jj]
     for start in (0..n).step_by(R) {
         let rows = R.min(n - start);
         let xb = &x[start * p..(start + rows) * p];
-        for (i, col) in xt.chunks_exact_mut(R).enumerate() {
+        for (i, col) in xt.iter_mut().enumerate() {
             for (r, v) in col.iter_mut().enumerate() {
                 *v = if r < rows { xb[r * p + i] } else { 0.0 };
             }
         }
-        for ((hj, wj), &cj) in hid
-            .chunks_exact_mut(R)
-            .zip(net.at.chunks_exact(p))
-            .zip(&net.c)
-        {
-            let mut acc = [0.0f64; R];
-            for (col, &w) in xt.chunks_exact(R).zip(wj) {
-                for (a, &xv) in acc.iter_mut().zip(col) {
-                    *a += xv * w;
+        for (g, hg) in hid.chunks_exact_mut(J).enumerate() {
+            let cg: &[f64; J] = net.c2[g * J..(g + 1) * J].try_into().expect("J biases");
+            let ag: &[f64] = if J == UNIT_TILE {
+                &net.a2[g * J * p..(g + 1) * J * p]
+            } else {
+                // the weights of units g J .. g J + J: a slice of each input's UNIT_TILE group
+                let (g8, off) = ((g * J) / UNIT_TILE, (g * J) % UNIT_TILE);
+                let a8 = &net.a2[g8 * UNIT_TILE * p..(g8 + 1) * UNIT_TILE * p];
+                for (wi, ai) in wg.chunks_exact_mut(J).zip(a8.chunks_exact(UNIT_TILE)) {
+                    wi.copy_from_slice(&ai[off..off + J]);
                 }
-            }
-            for (t, a) in hj.iter_mut().zip(acc) {
-                *t = a + cj;
+                &wg
+            };
+            // acc[jj * R + r]: unit g J + jj, row r
+            let mut acc = [0.0f64; N];
+            layer1(&xt, ag, cg, &mut acc);
+            logistic_lanes::<FMA, N>(&mut acc);
+            for (h, a) in hg.iter_mut().zip(acc.chunks_exact(R)) {
+                h.copy_from_slice(a);
             }
         }
-        tanh_generic(&mut hid);
         let ob = &mut out[start * m..(start + rows) * m];
-        for (k, &dk) in net.d.iter().enumerate() {
-            let bk = &net.bt[k * h..(k + 1) * h];
-            let mut acc = [0.0f64; R];
-            for (hj, &b) in hid.chunks_exact(R).zip(bk) {
-                for (a, &t) in acc.iter_mut().zip(hj) {
-                    *a += t * b;
-                }
-            }
+        for (k, (&dk, &(j0, j1))) in net.d2.iter().zip(&net.ranges).enumerate() {
+            let acc = layer2(&hid[j0..j1], &net.b2[k * hp + j0..k * hp + j1], dk);
             for (r, a) in acc.iter().take(rows).enumerate() {
-                ob[r * m + k] = a + dk;
+                ob[r * m + k] = *a;
             }
         }
     }
+}
+
+/// Layer 1 of one tile, portable: acc[jj R + r] = c[jj] + sum_i xt[i][r] w[i J + jj] (fma chain,
+/// inputs in order).
+#[inline(always)]
+fn layer1_portable<const FMA: bool, const R: usize, const J: usize, const N: usize>(
+    xt: &[[f64; R]],
+    w: &[f64],
+    c: &[f64; J],
+    acc: &mut [f64; N],
+) {
+    for (a, &cj) in acc.chunks_exact_mut(R).zip(c) {
+        a.iter_mut().for_each(|v| *v = cj);
+    }
+    for (col, wi) in xt.iter().zip(w.chunks_exact(J)) {
+        for (a, &wj) in acc.chunks_exact_mut(R).zip(wi) {
+            for (av, &xv) in a.iter_mut().zip(col) {
+                *av = madd::<FMA>(xv, wj, *av);
+            }
+        }
+    }
+}
+
+/// Layer 2 of one tile and output, portable: d + sum_j b[j] hid[j][r] (fma chain, units in order).
+#[inline(always)]
+fn layer2_portable<const FMA: bool, const R: usize>(
+    hid: &[[f64; R]],
+    b: &[f64],
+    d: f64,
+) -> [f64; R] {
+    let mut acc = [d; R];
+    for (h, &bj) in hid.iter().zip(b) {
+        for (a, &s) in acc.iter_mut().zip(h) {
+            *a = madd::<FMA>(bj, s, *a);
+        }
+    }
+    acc
+}
+
+/// [`layer1_portable`] (fused) for AVX-512: 8 rows in one register, 8 units = 8 accumulators.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn layer1_avx512(xt: &[[f64; 8]], w: &[f64], c: &[f64; 8], acc: &mut [f64; 64]) {
+    use std::arch::x86_64::*;
+    let mut v = [_mm512_setzero_pd(); 8];
+    for (vj, &cj) in v.iter_mut().zip(c) {
+        *vj = _mm512_set1_pd(cj);
+    }
+    for (col, wi) in xt.iter().zip(w.chunks_exact(8)) {
+        // SAFETY: col is 8 f64
+        let xv = unsafe { _mm512_loadu_pd(col.as_ptr()) };
+        for (vj, &wj) in v.iter_mut().zip(wi) {
+            *vj = _mm512_fmadd_pd(xv, _mm512_set1_pd(wj), *vj);
+        }
+    }
+    for (a, vj) in acc.chunks_exact_mut(8).zip(v) {
+        // SAFETY: a is 8 f64
+        unsafe { _mm512_storeu_pd(a.as_mut_ptr(), vj) };
+    }
+}
+
+/// [`layer2_portable`] (fused) for AVX-512.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn layer2_avx512(hid: &[[f64; 8]], b: &[f64], d: f64) -> [f64; 8] {
+    use std::arch::x86_64::*;
+    let mut acc = _mm512_set1_pd(d);
+    for (h, &bj) in hid.iter().zip(b) {
+        // SAFETY: h is 8 f64
+        let hv = unsafe { _mm512_loadu_pd(h.as_ptr()) };
+        acc = _mm512_fmadd_pd(_mm512_set1_pd(bj), hv, acc);
+    }
+    let mut out = [0.0; 8];
+    // SAFETY: out is 8 f64
+    unsafe { _mm512_storeu_pd(out.as_mut_ptr(), acc) };
+    out
+}
+
+/// [`layer1_portable`] (fused) for AVX2: 8 rows in two registers, 4 units = 8 accumulators.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn layer1_avx2(xt: &[[f64; 8]], w: &[f64], c: &[f64; 4], acc: &mut [f64; 32]) {
+    use std::arch::x86_64::*;
+    let mut v = [[_mm256_setzero_pd(); 2]; 4];
+    for (vj, &cj) in v.iter_mut().zip(c) {
+        *vj = [_mm256_set1_pd(cj); 2];
+    }
+    for (col, wi) in xt.iter().zip(w.chunks_exact(4)) {
+        // SAFETY: col is 8 f64
+        let (x0, x1) = unsafe {
+            (
+                _mm256_loadu_pd(col.as_ptr()),
+                _mm256_loadu_pd(col.as_ptr().add(4)),
+            )
+        };
+        for (vj, &wj) in v.iter_mut().zip(wi) {
+            let wv = _mm256_set1_pd(wj);
+            vj[0] = _mm256_fmadd_pd(x0, wv, vj[0]);
+            vj[1] = _mm256_fmadd_pd(x1, wv, vj[1]);
+        }
+    }
+    for (a, vj) in acc.chunks_exact_mut(8).zip(v) {
+        // SAFETY: a is 8 f64
+        unsafe {
+            _mm256_storeu_pd(a.as_mut_ptr(), vj[0]);
+            _mm256_storeu_pd(a.as_mut_ptr().add(4), vj[1]);
+        }
+    }
+}
+
+/// [`layer2_portable`] (fused) for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn layer2_avx2(hid: &[[f64; 8]], b: &[f64], d: f64) -> [f64; 8] {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm256_set1_pd(d); 2];
+    for (h, &bj) in hid.iter().zip(b) {
+        let bv = _mm256_set1_pd(bj);
+        // SAFETY: h is 8 f64
+        let (h0, h1) = unsafe {
+            (
+                _mm256_loadu_pd(h.as_ptr()),
+                _mm256_loadu_pd(h.as_ptr().add(4)),
+            )
+        };
+        acc[0] = _mm256_fmadd_pd(bv, h0, acc[0]);
+        acc[1] = _mm256_fmadd_pd(bv, h1, acc[1]);
+    }
+    let mut out = [0.0; 8];
+    // SAFETY: out is 8 f64
+    unsafe {
+        _mm256_storeu_pd(out.as_mut_ptr(), acc[0]);
+        _mm256_storeu_pd(out.as_mut_ptr().add(4), acc[1]);
+    }
+    out
 }
 
 // ---------------------------------------------------------------------------------------------
 // the network
 // ---------------------------------------------------------------------------------------------
 
-/// A folded network y = tanh(x A + c) B + d, weights copied into the layout the kernel reads
-/// (A and B transposed, so that one hidden unit's / one output's weights are contiguous).
+/// Hidden units are padded to a multiple of this (the largest J of the kernels).
+const UNIT_TILE: usize = 8;
+
+/// A folded network y = tanh(x A + c) B + d, stored in the form the kernel evaluates:
+/// tanh(t) = 2 logistic(2t) - 1, so y = logistic(x a2 + c2) b2 + d2 with a2 = 2A, c2 = 2c,
+/// b2 = 2B (exact scalings) and d2 = d - sum_j B[j, :]; A regrouped by J units (one unit group's
+/// weights contiguous), B transposed, and per output the range of hidden units holding its
+/// nonzero weights.
 #[derive(Debug, Clone)]
 pub struct FoldedNet {
     inputs: usize,
     hidden: usize,
     outputs: usize,
-    at: Vec<f64>, // at[j * inputs + i] = A[i, j]
-    c: Vec<f64>,
-    bt: Vec<f64>, // bt[k * hidden + j] = B[j, k]
-    d: Vec<f64>,
+    a2: Vec<f64>, // a2[(g * inputs + i) * UNIT_TILE + jj] = 2 A[i, g * UNIT_TILE + jj]
+    c2: Vec<f64>, // padded hidden units
+    b2: Vec<f64>, // b2[k * hp + j] = 2 B[j, k]
+    d2: Vec<f64>,
+    ranges: Vec<(usize, usize)>, // per output: units j0..j1 cover its nonzero weights (j1 > j0)
 }
 
 impl FoldedNet {
@@ -446,26 +826,41 @@ impl FoldedNet {
                 ),
             ));
         }
-        let mut at = vec![0.0; p * h];
+        let hp = h.div_ceil(UNIT_TILE).max(1) * UNIT_TILE;
+        let mut a2 = vec![0.0; p * hp];
         for i in 0..p {
             for j in 0..h {
-                at[j * p + i] = a[i * h + j];
+                let (g, jj) = (j / UNIT_TILE, j % UNIT_TILE);
+                a2[(g * p + i) * UNIT_TILE + jj] = 2.0 * a[i * h + j];
             }
         }
-        let mut bt = vec![0.0; h * m];
-        for j in 0..h {
-            for k in 0..m {
-                bt[k * h + j] = b[j * m + k];
+        let mut c2 = vec![0.0; hp];
+        for (c2, &cj) in c2.iter_mut().zip(c) {
+            *c2 = 2.0 * cj;
+        }
+        let mut b2 = vec![0.0; m * hp];
+        let mut d2 = d.to_vec();
+        let mut ranges = Vec::with_capacity(m);
+        for k in 0..m {
+            for j in 0..h {
+                b2[k * hp + j] = 2.0 * b[j * m + k];
+                d2[k] -= b[j * m + k];
             }
+            // the units with a nonzero weight (at least one unit, so that a NaN row stays NaN
+            // as 0 * NaN does in the definition)
+            let j0 = (0..h).find(|&j| b[j * m + k] != 0.0).unwrap_or(0);
+            let j1 = (0..h).rfind(|&j| b[j * m + k] != 0.0).map_or(1, |j| j + 1);
+            ranges.push((j0, j1.max(j0 + 1)));
         }
         Ok(FoldedNet {
             inputs: p,
             hidden: h,
             outputs: m,
-            at,
-            c: c.to_vec(),
-            bt,
-            d: d.to_vec(),
+            a2,
+            c2,
+            b2,
+            d2,
+            ranges,
         })
     }
 

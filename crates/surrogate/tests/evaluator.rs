@@ -161,36 +161,60 @@ fn far_outside_rows_saturate_and_nan_rows_stay_nan() {
 #[test]
 fn same_bits_for_every_thread_count_kernel_and_chunking() {
     let mut rng = Rng(3);
-    let case = Case::random(&mut rng, 12, 80, 5);
-    let net = case.net();
-    let n = 3 * CHUNK_ROWS + 123; // several parallel chunks and a short last block
-    let x = rng.vec(n * 12, -3.0, 3.0);
-    let mut reference = vec![0.0; n * 5];
-    net.forward_with(Kernel::Portable, false, &x, &mut reference)
-        .unwrap();
-    for threads in [1, 2, 4] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        for kernel in Kernel::available() {
-            let mut y = vec![0.0; n * 5];
-            pool.install(|| net.forward_with(kernel, true, &x, &mut y))
-                .unwrap();
-            assert_eq!(bits(&y), bits(&reference), "{threads} threads, {kernel:?}");
+    // a member-like block-diagonal B (each unit feeds one output, as `fold_network` builds it)
+    // next to the dense one, and odd unit counts (not a multiple of the kernels' unit tiles)
+    let mut cases = vec![
+        Case::random(&mut rng, 12, 80, 5),
+        Case::random(&mut rng, 7, 37, 3),
+    ];
+    let mut bd = Case::random(&mut rng, 18, 160, 5);
+    for j in 0..160 {
+        for k in 0..5 {
+            if j / 32 != k {
+                bd.b[j * 5 + k] = 0.0;
+            }
         }
-        let y = pool.install(|| eval(&net, &x));
-        assert_eq!(bits(&y), bits(&reference), "{threads} threads, forward()");
     }
-    // a row gives the same bits wherever it sits: evaluated alone, or from an odd offset
-    for (start, len) in [(0, 1), (5, 1), (17, 40), (CHUNK_ROWS - 3, 9), (n - 7, 7)] {
-        let part = eval(&net, &x[start * 12..(start + len) * 12]);
-        assert_eq!(
-            bits(&part),
-            bits(&reference[start * 5..(start + len) * 5]),
-            "rows {start}..{}",
-            start + len
-        );
+    cases.push(bd);
+    for case in &cases {
+        let (p, m) = (case.p, case.m);
+        let net = case.net();
+        let n = 3 * CHUNK_ROWS + 123; // several parallel chunks and a short last tile
+        let x = rng.vec(n * p, -3.0, 3.0);
+        let best = Kernel::best();
+        let mut reference = vec![0.0; n * m];
+        net.forward_with(best, false, &x, &mut reference).unwrap();
+        assert!(max_abs_diff(&reference, &case.naive(&x)) <= 1e-13);
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for kernel in Kernel::available() {
+                let mut y = vec![0.0; n * m];
+                pool.install(|| net.forward_with(kernel, true, &x, &mut y))
+                    .unwrap();
+                if kernel.fused() == best.fused() {
+                    assert_eq!(bits(&y), bits(&reference), "{threads} threads, {kernel:?}");
+                } else {
+                    // the portable kernel without FMA: the same operations, rounded separately
+                    let err = max_abs_diff(&y, &reference);
+                    assert!(err <= 1e-14, "{threads} threads, {kernel:?}: {err:e}");
+                }
+            }
+            let y = pool.install(|| eval(&net, &x));
+            assert_eq!(bits(&y), bits(&reference), "{threads} threads, forward()");
+        }
+        // a row gives the same bits wherever it sits: evaluated alone, or from an odd offset
+        for (start, len) in [(0, 1), (5, 1), (17, 40), (CHUNK_ROWS - 3, 9), (n - 7, 7)] {
+            let part = eval(&net, &x[start * p..(start + len) * p]);
+            assert_eq!(
+                bits(&part),
+                bits(&reference[start * m..(start + len) * m]),
+                "rows {start}..{}",
+                start + len
+            );
+        }
     }
 }
 
