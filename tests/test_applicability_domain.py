@@ -99,3 +99,28 @@ def test_a_trace_of_mass_in_a_rarely_filled_class_is_not_a_huge_distance():
     assert floored.check(row)["inside"][0] and d_floor < floored.threshold
     assert d_floor == pytest.approx(0.1, rel=0.01)  # 0.001 / 0.01 units
     assert d_bare > 100 * bare.threshold and not bare.check(row)["inside"][0]
+
+
+@pytest.mark.parametrize("n", [0, 1, 17, 5003])
+def test_flag_only_domain_test_gives_the_flags_of_the_exact_one(n):
+    """ApplicabilityDomain.flags (the Rust flag-only search: stops at the first training row within the
+    threshold) gives exactly check()'s in_range and inside, for Rust and numpy, with NaN and inf rows,
+    rows near the threshold, 0 and 1 row and counts that are not a multiple of any tile or chunk."""
+    from gravelbed.learn.portable import load_shipped_model
+
+    D = load_shipped_model().domain
+    rng = np.random.default_rng(n)
+    X = D.points * D.scale + D.mean
+    a, b = X[rng.integers(0, len(X), n)], X[rng.integers(0, len(X), n)]
+    lam = rng.uniform(-0.3, 1.3, (n, 1))  # mixtures, some past either end (outside the domain)
+    M = lam * a + (1.0 - lam) * b + 0.02 * rng.standard_normal((n, X.shape[1])) * D.scale
+    if n > 2:
+        M[1, 3], M[2, 0] = np.nan, np.inf
+    ref = D.check(M, evaluator="numpy")
+    if n > 1000:
+        assert 0.2 < ref["inside"].mean() < 0.95
+    for ev in ("rust", "numpy"):
+        for threads in (1, 2):
+            f = D.flags(M, evaluator=ev, threads=threads)
+            np.testing.assert_array_equal(f["in_range"], ref["in_range"])
+            np.testing.assert_array_equal(f["inside"], ref["inside"])

@@ -206,3 +206,33 @@ def test_fast_prediction_needs_neither_sklearn_nor_pandas():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "ok" in out.stdout, out.stderr
+
+
+def test_shipped_model_rust_equals_numpy_for_every_output_and_row_count():
+    """The shipped v2 model (K = 5 members of 18 -> 32 -> 1, block-diagonal member outputs) through the
+    Rust tiles (8 rows x 8 or 4 units) against the numpy reference: members, mean and predict_details, at
+    row counts that are not multiples of the tile, to 1e-12 relative (measured: ~1e-15)."""
+    from gravelbed.learn.portable import load_shipped_model
+
+    m = load_shipped_model()
+    D = m.domain
+    X = D.points * D.scale + D.mean
+    rng = np.random.default_rng(0)
+    for n in (1, 7, 9, 333):
+        a, b = X[rng.integers(0, len(X), n)], X[rng.integers(0, len(X), n)]
+        lam = rng.uniform(0.0, 1.0, (n, 1))
+        M = lam * a + (1.0 - lam) * b  # mixtures of two training GSDs
+        res = {}
+        for ev in ("rust", "numpy"):
+            m.evaluator = ev
+            res[ev] = (
+                m.predict_members(M, validate=False),
+                m.predict(M, validate=False, warn=False),
+                m.predict_details(M, validate=False, warn=False),
+            )
+        m.evaluator = None
+        (pr, mr, dr), (pn, mn, dn) = res["rust"], res["numpy"]
+        np.testing.assert_allclose(pr, pn, rtol=1e-12, atol=0)
+        np.testing.assert_allclose(mr, mn, rtol=1e-12, atol=0)
+        for k in ("porosity", "lower", "upper", "std", "domain_distance"):
+            np.testing.assert_allclose(dr[k], dn[k], rtol=1e-12, atol=1e-15, err_msg=k)

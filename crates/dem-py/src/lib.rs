@@ -513,6 +513,22 @@ impl DomainIndex {
         ))
     }
 
+    /// `(in_range, inside)` per row of raw inputs X (n, p): the flags of `check` (the same values)
+    /// from the flag-only search, which stops at the first training row within the threshold.
+    #[pyo3(signature = (X, threads=None))]
+    #[allow(non_snake_case, clippy::type_complexity)]
+    fn inside<'py>(
+        &self,
+        py: Python<'py>,
+        X: FloatArray<'py>,
+        threads: Option<usize>,
+    ) -> PyResult<(Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<bool>>)> {
+        let (_, x) = self.rows(&X)?;
+        let (ir, ins) = in_pool(py, threads, "DomainIndex.inside", || self.inner.inside(&x))?
+            .map_err(|e| PyValueError::new_err(format!("DomainIndex.inside: {e}")))?;
+        Ok((PyArray1::from_vec(py, ir), PyArray1::from_vec(py, ins)))
+    }
+
     /// `(distance, stats)` on one thread, stats = {rows, leaves_visited, bounds, exact}: the work
     /// the pruned search did (brute force: `points` full distances per row).
     #[allow(non_snake_case)]

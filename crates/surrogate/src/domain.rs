@@ -389,7 +389,7 @@ impl DomainIndex {
         };
         let p = self.p;
         let run = |xc: &[f64], ir: &mut [bool], d: &mut [f64], ins: &mut [bool], w: &mut [f64]| {
-            self.rows(kernel, xc, ir, d, None);
+            self.rows(kernel, xc, ir, d, None, false);
             for ((&r, &dist), (i, wv)) in ir.iter().zip(d.iter()).zip(ins.iter_mut().zip(w)) {
                 *i = r && dist <= self.threshold;
                 *wv = if self.threshold > 0.0 {
@@ -423,6 +423,48 @@ impl DomainIndex {
         Ok(out)
     }
 
+    /// Only the flags of [`check`](Self::check): `(in_range, inside)` per row, the same values
+    /// as `check(x)` gives (tested), with the widest kernel, in parallel on the current rayon
+    /// pool. Faster, because the search need not find the nearest row: it prunes everything
+    /// farther than the threshold and stops at the first training row within it. For callers
+    /// that use only the flag (`PortableModel.predict`'s warning); the distance and the widening
+    /// need [`check`](Self::check).
+    pub fn inside(&self, x: &[f64]) -> Result<(Vec<bool>, Vec<bool>), EvalError> {
+        self.inside_with(Kernel::best(), true, x)
+    }
+
+    /// As [`inside`](Self::inside) with a chosen kernel, in parallel or on the calling thread.
+    pub fn inside_with(
+        &self,
+        kernel: Kernel,
+        parallel: bool,
+        x: &[f64],
+    ) -> Result<(Vec<bool>, Vec<bool>), EvalError> {
+        if !kernel.is_available() {
+            return Err(EvalError::KernelUnavailable(kernel));
+        }
+        let n = self.rows_of(x)?;
+        let mut in_range = vec![false; n];
+        let mut inside = vec![false; n];
+        let p = self.p;
+        let run = |xc: &[f64], ir: &mut [bool], ins: &mut [bool]| {
+            let mut d = vec![0.0; ir.len()];
+            self.rows(kernel, xc, ir, &mut d, None, true);
+            for ((i, &r), &dist) in ins.iter_mut().zip(ir.iter()).zip(&d) {
+                *i = r && dist <= self.threshold;
+            }
+        };
+        if !parallel || n <= CHUNK_ROWS {
+            run(x, &mut in_range, &mut inside);
+        } else {
+            x.par_chunks(CHUNK_ROWS * p)
+                .zip(in_range.par_chunks_mut(CHUNK_ROWS))
+                .zip(inside.par_chunks_mut(CHUNK_ROWS))
+                .for_each(|((xc, ir), ins)| run(xc, ir, ins));
+        }
+        Ok((in_range, inside))
+    }
+
     /// Nearest distances of the rows of `x` (on the calling thread, widest kernel) with the work
     /// counters of the search: `bounds / points()` per row is the pruning ratio against brute
     /// force (which computes `points()` full distances per row).
@@ -431,10 +473,11 @@ impl DomainIndex {
         let mut ir = vec![false; n];
         let mut d = vec![0.0; n];
         let mut st = SearchStats::default();
-        self.rows(Kernel::Portable, x, &mut ir, &mut d, Some(&mut st));
+        self.rows(Kernel::Portable, x, &mut ir, &mut d, Some(&mut st), false);
         Ok((d, st))
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn rows(
         &self,
         kernel: Kernel,
@@ -442,15 +485,16 @@ impl DomainIndex {
         in_range: &mut [bool],
         dist: &mut [f64],
         stats: Option<&mut SearchStats>,
+        flag_only: bool,
     ) {
         match (kernel, stats) {
-            (_, Some(st)) => rows_generic(self, x, in_range, dist, Some(st)),
+            (_, Some(st)) => rows_generic(self, x, in_range, dist, Some(st), flag_only),
             // SAFETY (both arms): callers only pass kernels with `is_available()` true.
             #[cfg(target_arch = "x86_64")]
-            (Kernel::Avx2, None) => unsafe { rows_avx2(self, x, in_range, dist) },
+            (Kernel::Avx2, None) => unsafe { rows_avx2(self, x, in_range, dist, flag_only) },
             #[cfg(target_arch = "x86_64")]
-            (Kernel::Avx512, None) => unsafe { rows_avx512(self, x, in_range, dist) },
-            _ => rows_generic(self, x, in_range, dist, None),
+            (Kernel::Avx512, None) => unsafe { rows_avx512(self, x, in_range, dist, flag_only) },
+            _ => rows_generic(self, x, in_range, dist, None, flag_only),
         }
     }
 }
@@ -470,14 +514,14 @@ fn project(z: &[f64], mu: &[f64], u: &[f64], k: usize, a: &mut [f64]) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn rows_avx2(ix: &DomainIndex, x: &[f64], in_range: &mut [bool], dist: &mut [f64]) {
-    rows_generic(ix, x, in_range, dist, None)
+fn rows_avx2(ix: &DomainIndex, x: &[f64], ir: &mut [bool], dist: &mut [f64], flag_only: bool) {
+    rows_generic(ix, x, ir, dist, None, flag_only)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn rows_avx512(ix: &DomainIndex, x: &[f64], in_range: &mut [bool], dist: &mut [f64]) {
-    rows_generic(ix, x, in_range, dist, None)
+fn rows_avx512(ix: &DomainIndex, x: &[f64], ir: &mut [bool], dist: &mut [f64], flag_only: bool) {
+    rows_generic(ix, x, ir, dist, None, flag_only)
 }
 
 /// Exact squared distance sum_i (z_i - t_i)^2, four partial sums (i mod 4) added at the end in a
@@ -567,7 +611,15 @@ fn rows_generic(
     in_range: &mut [bool],
     dist: &mut [f64],
     mut stats: Option<&mut SearchStats>,
+    flag_only: bool,
 ) {
+    // flag only: rows farther than the threshold need not be found (the search starts from a
+    // best of cap, a hair above threshold^2, and stops at the first row within the threshold)
+    let cap = if flag_only {
+        ix.threshold * ix.threshold * (1.0 + 1e-15)
+    } else {
+        f64::INFINITY
+    };
     let (p, k) = (ix.p, ix.k);
     let ngroups = ix.leaves.div_ceil(LANES);
     let mut z = vec![0.0f64; p];
@@ -624,13 +676,19 @@ fn rows_generic(
                 first = l;
             }
         }
-        let mut best = f64::INFINITY;
+        let mut best = cap;
         let mut visited = 1u64;
         let mut exact = visit_leaf(ix, first, &z, &a, margin, &mut best);
-        for (l, &lb) in lb2.iter().enumerate().take(ix.leaves) {
-            if l != first && lb <= best + margin {
-                visited += 1;
-                exact += visit_leaf(ix, l, &z, &a, margin, &mut best);
+        let found = |best: f64| flag_only && best < cap && best.sqrt() <= ix.threshold;
+        if !found(best) {
+            for (l, &lb) in lb2.iter().enumerate().take(ix.leaves) {
+                if l != first && lb <= best + margin {
+                    visited += 1;
+                    exact += visit_leaf(ix, l, &z, &a, margin, &mut best);
+                    if found(best) {
+                        break;
+                    }
+                }
             }
         }
         *d = best.sqrt();

@@ -183,3 +183,48 @@ fn input_checks_report_the_first_problem_in_reference_order() {
     assert!(check_inputs(&x, p, &[4], 1e-3, true).is_err());
     assert!(check_inputs(&x[..5], p, &frac, 1e-3, true).is_err());
 }
+
+#[test]
+fn flag_only_search_gives_the_flags_of_the_exact_one() {
+    let mut rng = Rng(77);
+    let (pts, ix) = domain(&mut rng, 238, 18, 9);
+    let p = 18;
+    // rows at distances spread around the threshold (2.0): near training rows, between, far
+    let mut x = Vec::new();
+    for q in 0..6001 {
+        let r = q % 238;
+        let s = [0.0, 0.3, 0.6, 0.9, 1.2, 3.0, 30.0][q % 7];
+        x.extend(pts[r * p..(r + 1) * p].iter().map(|v| v + s * rng.normal()));
+    }
+    // a row exactly at the threshold from a training row (in the first input: scale 1, mean 0)
+    let mut edge = pts[5 * p..6 * p].to_vec();
+    edge[0] += 2.0;
+    x.extend(&edge);
+    x[7 * p + 3] = f64::NAN;
+    x[9 * p] = f64::INFINITY;
+    x[11 * p + 1] = f64::NEG_INFINITY;
+    let exact = ix.check(&x).expect("check");
+    let n_inside = exact.inside.iter().filter(|&&b| b).count();
+    assert!(n_inside > 1000 && n_inside < 5000, "{n_inside} inside");
+    for threads in [1, 2, 3] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        for kernel in Kernel::available() {
+            let (ir, ins) = pool
+                .install(|| ix.inside_with(kernel, true, &x))
+                .expect("inside");
+            assert_eq!(ir, exact.in_range, "{threads} threads, {kernel:?}");
+            assert_eq!(ins, exact.inside, "{threads} threads, {kernel:?}");
+        }
+    }
+    // 0 rows, 1 row, odd counts, from odd offsets
+    for (start, len) in [(0, 0), (3, 1), (5, 17), (1000, 1025), (6001, 1)] {
+        let xs = &x[start * p..(start + len) * p];
+        let (ir, ins) = ix.inside(xs).expect("inside");
+        assert_eq!(ir, exact.in_range[start..start + len]);
+        assert_eq!(ins, exact.inside[start..start + len]);
+    }
+    assert!(ix.inside(&x[..p + 1]).is_err());
+}

@@ -148,6 +148,20 @@ class ApplicabilityDomain:
         widen = np.maximum(1.0, dist / self.threshold) if self.threshold > 0 else np.ones_like(dist)
         return {"in_range": in_range, "distance": dist, "inside": in_range & near, "widen": widen}
 
+    def flags(
+        self, M: np.ndarray, evaluator: str | None = None, threads: int | None = None
+    ) -> dict[str, np.ndarray]:
+        """Only ``in_range`` and ``inside`` of :meth:`check` (the same values), for callers that need no
+        distance (the warning of :meth:`gravelbed.learn.portable.PortableModel.predict`). The Rust search
+        then stops at the first training row within the threshold instead of finding the nearest one
+        (several times faster); the numpy reference computes :meth:`check`."""
+        M = np.asarray(M, dtype=np.float64)
+        if M.ndim == 2 and M.shape[1] == self.points.shape[1] and _use_rust(evaluator):
+            in_range, inside = self._index.inside(M, threads=threads)
+            return {"in_range": in_range, "inside": inside}
+        dom = self.check(M, evaluator=evaluator, threads=threads)
+        return {"in_range": dom["in_range"], "inside": dom["inside"]}
+
     # -- model file ------------------------------------------------------------------------------
     def to_doc(self) -> dict[str, Any]:
         return {

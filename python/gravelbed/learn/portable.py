@@ -284,7 +284,7 @@ class PortableModel:
         M, stats = self._prepare(X, validate)
         if warn:
             self._warn_range(M, stats)
-            self.check_domain(M, warn=True)
+            self._warn_domain(M)
         p = self._forward(M, self._Bmean, self._dmean)[:, 0]
         return self._clip(p, warn)[0]
 
@@ -320,8 +320,20 @@ class PortableModel:
         if self.domain is None:
             return None
         dom = self.domain.check(M, evaluator=self.evaluator, threads=self.threads)
+        if warn:
+            self._warn_outside(M, dom)
+        return dom
+
+    def _warn_domain(self, M: np.ndarray) -> None:
+        """:class:`OutsideDomainWarning` for rows of prepared inputs M outside the domain, from the
+        flag-only test (:meth:`ApplicabilityDomain.flags`: the same flags, no distances; what
+        :meth:`predict` needs)."""
+        if self.domain is not None:
+            self._warn_outside(M, self.domain.flags(M, evaluator=self.evaluator, threads=self.threads))
+
+    def _warn_outside(self, M: np.ndarray, dom: dict[str, np.ndarray]) -> None:
         out = ~dom["inside"]
-        if warn and out.any():
+        if out.any():
             far = ~dom["in_range"]
             warnings.warn(
                 f"{int(out.sum())} of {M.shape[0]} input rows lie outside the model's training domain "
@@ -329,9 +341,8 @@ class PortableModel:
                 f"{self.domain.threshold:.3g} (standardised) from every training GSD); their porosity "
                 f"is an extrapolation and their interval is widened by distance / threshold",
                 OutsideDomainWarning,
-                stacklevel=3,
+                stacklevel=4,
             )
-        return dom
 
     def interval_halfwidth(self, std: np.ndarray, level: float | None = None) -> np.ndarray:
         """Half-width q·(std + τ) of the calibrated interval; ``level`` other than the calibrated
