@@ -51,7 +51,7 @@ fn pair_blocks(offsets: &[usize], rows: usize, n: usize, starts: &mut Vec<usize>
 
 /// True when the CPU has AVX2 (checked once per force evaluation; cached by std).
 #[inline]
-fn avx2_available() -> bool {
+pub(super) fn avx2_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::is_x86_feature_detected!("avx2")

@@ -18,9 +18,11 @@
 //! owner rows + pairs; `GatherPass` over 128 grains), so that work stealing evens out the
 //! threads on small beds too; the results never depend on the blocks. The pair loop
 //! is monomorphised on the rolling model and history switch, and both passes have an AVX2 build
-//! chosen at run time (the same IEEE operations in the same order, hence the same bits; AVX2
-//! only saves register copies). The wall loop skips particles that were farther than skin/2
-//! plus the wall displacement from every wall at the last list build and hold no wall history.
+//! chosen at run time (the same IEEE operations in the same order, hence the same bits). Without
+//! rolling history the pair law runs on lanes of four touching pairs (`pair_lanes`: each lane
+//! the scalar law's operations, branches as selects), 4 pairs per instruction in the AVX2 build.
+//! The wall loop skips particles that were farther than skin/2 plus the wall displacement from
+//! every wall at the last list build and hold no wall history.
 //!
 //! Default Verlet skin: 0.5 x the smallest radius present. The skin is an absolute distance, so
 //! tying it to the small grains keeps the pair count of large grains low at size ratio 1:50
@@ -39,6 +41,7 @@ mod checks;
 mod forces;
 mod gather_pass;
 mod lists;
+mod pair_lanes;
 mod pair_pass;
 mod state;
 

@@ -1,9 +1,12 @@
 //! The pair pass: the forces of each Verlet-list pair once, in blocks of owner particles (one
 //! rayon task per block), monomorphised on the rolling model, the history update and
-//! periodicity, with an AVX2 build of the same operations.
+//! periodicity, with an AVX2 build of the same operations. Without rolling history (rolling
+//! model none or cdt) the contact law runs on lanes of four touching pairs
+//! ([`super::pair_lanes`]); epsd keeps the pair-by-pair loop.
 
 use super::checks::contact_severity;
 use super::forces::Worst;
+use super::pair_lanes::{ConstLanes, LawInputs, Queue, QUEUE};
 use super::sub;
 use crate::config::RollingModel;
 use crate::contact::{
@@ -40,11 +43,18 @@ pub(super) struct PairPass<'a> {
     /// Periodic axes: pair separations are taken as their minimum image.
     pub(super) per: Option<Periodic>,
     /// Run the AVX2 build of the block loop (same operations, so the same bits: Rust never
-    /// fuses a*b+c on its own; AVX only saves register copies).
+    /// fuses a*b+c on its own; the lane law runs four pairs per 256-bit register there, two
+    /// per 128-bit register in the generic build).
     pub(super) avx2: bool,
 }
 
 type BlockResult = (usize, Worst);
+
+thread_local! {
+    /// Each thread's queue of touching pairs for the lane law ([`PairPass::block_lanes`]).
+    static QUEUE_OF_THREAD: std::cell::UnsafeCell<Queue> =
+        const { std::cell::UnsafeCell::new(Queue::new()) };
+}
 
 impl PairPass<'_> {
     /// Pair forces for owners `lo..hi`: force and torque on i summed in row order into
@@ -120,11 +130,139 @@ impl PairPass<'_> {
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
-        if self.per.is_some() {
-            self.block_impl::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, hs, hr)
+        // epsd (rolling history) keeps the pair-by-pair law; the others run on lanes
+        if ROLL == ROLL_EPSD {
+            if self.per.is_some() {
+                self.block_impl::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, hs, hr)
+            } else {
+                self.block_impl::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, hs, hr)
+            }
+        } else if self.per.is_some() {
+            self.block_lanes::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, hs)
         } else {
-            self.block_impl::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, hs, hr)
+            self.block_lanes::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, hs)
         }
+    }
+
+    /// [`Self::block_impl`] for ROLL [`ROLL_NONE`] or [`ROLL_CDT`] with the contact law on
+    /// lanes of four pairs ([`pair_lanes`]): the reach test per pair (pairs out of reach get a
+    /// zero force and lose their history, as there), the touching pairs queued and evaluated
+    /// four at a time, their forces summed per owner in pair order. Same operations per pair
+    /// in the same order, hence the same bits as the pair-by-pair loop.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn block_lanes<const ROLL: u8, const UPDATE: bool, const PER: bool>(
+        &self,
+        lo: usize,
+        hi: usize,
+        fb: &mut [[f64; 3]],
+        tb: &mut [[f64; 3]],
+        outs: &mut [PairForce],
+        hs: &mut [[f64; 3]],
+    ) -> BlockResult {
+        let PairPass {
+            x,
+            v,
+            omega,
+            radius,
+            mass,
+            material,
+            partners,
+            offsets,
+            rows,
+            n,
+            settings,
+            table,
+            single_pc,
+            per,
+            ..
+        } = *self;
+        let pbox = if PER {
+            per.expect("PER is set only with periodic axes")
+        } else {
+            Periodic::NONE
+        };
+        let inp = LawInputs {
+            v,
+            omega,
+            radius,
+            mass,
+            material,
+            table,
+            single: single_pc.map(ConstLanes::splat),
+            limit_force: settings.limit_force,
+            dt: settings.dt,
+        };
+        let mut nc = 0usize;
+        let mut worst = Worst::NONE;
+        let base = offsets[lo.min(rows)];
+        // what the unchecked accesses below and in the queue rely on
+        assert!(outs.len() >= offsets[hi.min(rows)] - base && hs.len() == outs.len());
+        assert!(fb.len() >= hi.min(rows).saturating_sub(lo) && tb.len() == fb.len());
+        // The thread's queue, used through a pointer taken out of `LocalKey::with`: a block body
+        // inside the `with` closure would be one function shared by the generic and the AVX2
+        // copy of this pass (compiled without AVX2), and a queue on the stack would be zeroed
+        // for every block (10 kB, 11 % of a dense step's instructions under callgrind).
+        // SAFETY: only this function uses QUEUE_OF_THREAD, and it neither recurses nor yields
+        // to rayon (no work can be stolen onto this thread while the reference lives).
+        let q: &mut Queue = unsafe { &mut *QUEUE_OF_THREAD.with(|c| c.get()) };
+        q.len = 0;
+        {
+            // rows without partners are skipped, as in block_impl
+            for i in lo..hi.min(rows) {
+                let (k0, k1) = (offsets[i], offsets[i + 1]);
+                if k0 == k1 {
+                    continue;
+                }
+                // the queue adds this row's forces in pair order (+0.0 plus each, as block_impl)
+                fb[i - lo] = [0.0; 3];
+                tb[i - lo] = [0.0; 3];
+                let (xi, ri) = (x[i], radius[i]);
+                for (k, &j) in (k0..k1).zip(partners[k0..k1].iter()) {
+                    // SAFETY: partners are indices of particles (< n), checked when the
+                    // list is built and when a checkpoint is restored.
+                    let j = j as usize;
+                    debug_assert!(j < n);
+                    let xj = unsafe { *x.get_unchecked(j) };
+                    let rj = unsafe { *radius.get_unchecked(j) };
+                    let d = if PER {
+                        pbox.min_image(sub(xi, xj))
+                    } else {
+                        sub(xi, xj)
+                    };
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    let radsum = ri + rj;
+                    let kb = k - base;
+                    debug_assert!(kb < outs.len() && kb < hs.len());
+                    if r2 >= radsum * radsum {
+                        // SAFETY: kb < outs.len() == hs.len() (the block's pairs).
+                        unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
+                        let h = unsafe { hs.get_unchecked_mut(kb) };
+                        if vec_is_set(h) {
+                            *h = [0.0; 3];
+                        }
+                        continue;
+                    }
+                    if q.len == QUEUE {
+                        nc += q.flush::<ROLL, UPDATE>(&inp, lo, base, fb, tb, outs, hs, &mut worst);
+                    }
+                    let s = q.len;
+                    // SAFETY: s < QUEUE (flushed when full).
+                    unsafe {
+                        *q.k.get_unchecked_mut(s) = kb as u32;
+                        *q.i.get_unchecked_mut(s) = i as u32;
+                        *q.j.get_unchecked_mut(s) = j as u32;
+                        *q.d[0].get_unchecked_mut(s) = d[0];
+                        *q.d[1].get_unchecked_mut(s) = d[1];
+                        *q.d[2].get_unchecked_mut(s) = d[2];
+                        *q.r2.get_unchecked_mut(s) = r2;
+                    }
+                    q.len = s + 1;
+                }
+            }
+            nc += q.flush::<ROLL, UPDATE>(&inp, lo, base, fb, tb, outs, hs, &mut worst);
+        }
+        (nc, worst)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -276,5 +414,201 @@ impl PairPass<'_> {
             }
         }
         (nc, worst)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The lane law ([`PairPass::block_lanes`], generic and AVX2 builds) gives the bits of the
+    //! pair-by-pair law ([`PairPass::block_impl`]) on random dense pairs: two materials,
+    //! histories zero, small (stick) and large (slip), spins zero or not, every model switch.
+    use super::*;
+    use crate::config::MaterialParams;
+    use crate::rng::Rng;
+
+    struct Bed {
+        x: Vec<[f64; 3]>,
+        v: Vec<[f64; 3]>,
+        omega: Vec<[f64; 3]>,
+        radius: Vec<f64>,
+        mass: Vec<f64>,
+        material: Vec<u32>,
+        partners: Vec<u32>,
+        offsets: Vec<usize>,
+        shear: Vec<[f64; 3]>,
+    }
+
+    /// 80 grains of 1 or 3 mm radius in a 12 mm box: most listed pairs overlap; the list holds
+    /// every pair i < j closer than 1.3 (R_i + R_j).
+    fn bed(seed: u64) -> Bed {
+        let mut rng = Rng::seed_from_u64(seed);
+        let n = 80;
+        let mut b = Bed {
+            x: Vec::new(),
+            v: Vec::new(),
+            omega: Vec::new(),
+            radius: Vec::new(),
+            mass: Vec::new(),
+            material: Vec::new(),
+            partners: Vec::new(),
+            offsets: vec![0],
+            shear: Vec::new(),
+        };
+        for k in 0..n {
+            let r = if k % 3 == 0 { 0.003 } else { 0.001 };
+            b.x.push([0.0; 3].map(|_| rng.range(0.0, 0.012)));
+            b.v.push([0.0; 3].map(|_| rng.range(-0.5, 0.5)));
+            let spin = rng.uniform() < 0.7;
+            b.omega
+                .push([0.0; 3].map(|_| if spin { rng.range(-50.0, 50.0) } else { 0.0 }));
+            b.radius.push(r);
+            b.mass
+                .push(2500.0 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+            b.material.push((k % 2) as u32);
+        }
+        for i in 0..n {
+            for j in i + 1..n {
+                let d = sub(b.x[i], b.x[j]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let reach = 1.3 * (b.radius[i] + b.radius[j]);
+                if r2 < reach * reach {
+                    b.partners.push(j as u32);
+                    let u = rng.uniform();
+                    let scale = if u < 0.3 {
+                        0.0
+                    } else if u < 0.65 {
+                        1e-7
+                    } else {
+                        1e-3
+                    };
+                    b.shear.push([0.0; 3].map(|_| scale * rng.range(-1.0, 1.0)));
+                }
+            }
+            b.offsets.push(b.partners.len());
+        }
+        b
+    }
+
+    fn materials() -> Vec<MaterialParams> {
+        let a = MaterialParams::table1();
+        let mut b = a.clone();
+        b.friction = 0.6;
+        b.restitution = 0.7;
+        b.youngs_modulus = 2e7;
+        b.rolling_friction = 0.2;
+        vec![a, b]
+    }
+
+    type Out = (
+        usize,
+        Worst,
+        Vec<[f64; 3]>,
+        Vec<[f64; 3]>,
+        Vec<[f64; 6]>,
+        Vec<[f64; 3]>,
+    );
+
+    fn bits(o: &Out) -> Vec<u64> {
+        let mut v = vec![o.0 as u64, o.1.overlap_at as u64, o.1.severity_at as u64];
+        v.push(o.1.overlap.to_bits());
+        v.push(o.1.severity.to_bits());
+        for a in o.2.iter().chain(o.3.iter()).chain(o.5.iter()) {
+            v.extend(a.iter().map(|c| c.to_bits()));
+        }
+        for a in &o.4 {
+            v.extend(a.iter().map(|c| c.to_bits()));
+        }
+        v
+    }
+
+    /// One block over all owners, with the pair-by-pair law (`reference`) or the pass's own
+    /// choice (the lane law for ROLL none / cdt), in the AVX2 build or not.
+    fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2: bool) -> Out {
+        let n = b.x.len();
+        let np = b.partners.len();
+        let pass = PairPass {
+            x: &b.x,
+            v: &b.v,
+            omega: &b.omega,
+            radius: &b.radius,
+            mass: &b.mass,
+            material: &b.material,
+            partners: &b.partners,
+            offsets: &b.offsets,
+            rows: n,
+            n,
+            epsd: false,
+            settings: s,
+            table,
+            single_pc: table.single(),
+            per: None,
+            avx2,
+        };
+        let mut fb = vec![[7.0; 3]; n];
+        let mut tb = vec![[7.0; 3]; n];
+        let mut outs = vec![
+            PairForce {
+                fi: [7.0; 3],
+                tj: [7.0; 3]
+            };
+            np
+        ];
+        let mut hs = b.shear.clone();
+        let mut hr: Vec<[f64; 3]> = Vec::new();
+        let (nc, w) = if reference {
+            match (s.rolling, s.update_history) {
+                (RollingModel::None, true) => pass.block_impl::<ROLL_NONE, true, false>(
+                    0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                ),
+                (RollingModel::None, false) => pass.block_impl::<ROLL_NONE, false, false>(
+                    0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                ),
+                (RollingModel::Cdt, true) => pass.block_impl::<ROLL_CDT, true, false>(
+                    0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                ),
+                (RollingModel::Cdt, false) => pass.block_impl::<ROLL_CDT, false, false>(
+                    0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                ),
+                _ => unreachable!(),
+            }
+        } else {
+            pass.block(0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr)
+        };
+        let o = outs
+            .iter()
+            .map(|p| [p.fi[0], p.fi[1], p.fi[2], p.tj[0], p.tj[1], p.tj[2]])
+            .collect();
+        (nc, w, fb, tb, o, hs)
+    }
+
+    #[test]
+    fn lane_law_gives_the_bits_of_the_pair_by_pair_law() {
+        let avx2 = cfg!(target_arch = "x86_64") && super::super::forces::avx2_available();
+        for (seed, mats) in [(1u64, 1usize), (2, 2), (3, 2)] {
+            let all = materials();
+            let table = MaterialTable::new(&all[..mats]);
+            let b = bed(seed);
+            for rolling in [RollingModel::None, RollingModel::Cdt] {
+                for update_history in [true, false] {
+                    for limit_force in [false, true] {
+                        let s = ContactSettings {
+                            rolling,
+                            limit_force,
+                            dt: 1e-5,
+                            update_history,
+                        };
+                        let want = run(&b, &table, s, true, false);
+                        // the bed exercises what it should: touching and not, slip and stick
+                        assert!(want.0 > 40 && want.0 < b.partners.len(), "{}", want.0);
+                        let got = run(&b, &table, s, false, false);
+                        assert!(bits(&got) == bits(&want), "generic {s:?} seed {seed}");
+                        if avx2 {
+                            let got = run(&b, &table, s, false, true);
+                            assert!(bits(&got) == bits(&want), "avx2 {s:?} seed {seed}");
+                        }
+                    }
+                }
+            }
+        }
     }
 }

@@ -1,0 +1,451 @@
+//! The pair contact law four pairs at a time (Hertz–Mindlin normal force, Coulomb-limited
+//! tangential history, optional `cdt` rolling torque), for the pair pass.
+//!
+//! Why: in a dense bed the pair pass is ~56 % of a step, ~290 instructions per touching pair
+//! evaluated one pair at a time, with four divisions and two square roots each. Here the
+//! touching pairs of a block are first queued (the reach test stays scalar, it also resets the
+//! histories of pairs out of reach), then the law runs on lanes of four queued pairs: every
+//! value is a `[f64; 4]` and every operation is the scalar law's operation applied lane by lane
+//! in the same order, so each lane gives exactly the scalar bits (IEEE add, sub, mul, div and
+//! sqrt are correctly rounded per lane; Rust never contracts a*b+c into an FMA). The branches of
+//! the scalar law (force limit, stick or slip, zero shear, zero rolling rate) become selects
+//! between both sides, each computed with the scalar operations; the side not taken may hold
+//! inf or NaN, which is never selected. Built in the pass's AVX2 copy the lane arrays become
+//! 256-bit registers; in the generic copy the same code runs on SSE2 (or scalar) registers with
+//! the same bits.
+//!
+//! The per-owner sums and the worst contacts are taken afterwards in queue (= pair) order, as
+//! the scalar loop takes them, so the sums and the verdict are also the same bits.
+
+use super::checks::contact_severity;
+use super::forces::Worst;
+use super::pair_pass::PairForce;
+use crate::contact::ROLL_CDT;
+use crate::material::PairConstants;
+
+/// Pairs per lane group.
+pub(super) const LANES: usize = 4;
+/// Touching pairs queued before the queue is evaluated (a multiple of [`LANES`]): the queue
+/// and its results (~20 arrays of this length, 20 kB) stay in L1.
+pub(super) const QUEUE: usize = 128;
+
+type V = [f64; LANES];
+type M = [bool; LANES];
+
+#[inline(always)]
+fn splat(a: f64) -> V {
+    [a; LANES]
+}
+#[inline(always)]
+fn add(a: V, b: V) -> V {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2], a[3] + b[3]]
+}
+#[inline(always)]
+fn sub(a: V, b: V) -> V {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2], a[3] - b[3]]
+}
+#[inline(always)]
+fn mul(a: V, b: V) -> V {
+    [a[0] * b[0], a[1] * b[1], a[2] * b[2], a[3] * b[3]]
+}
+#[inline(always)]
+fn div(a: V, b: V) -> V {
+    [a[0] / b[0], a[1] / b[1], a[2] / b[2], a[3] / b[3]]
+}
+#[inline(always)]
+fn neg(a: V) -> V {
+    [-a[0], -a[1], -a[2], -a[3]]
+}
+#[inline(always)]
+fn sqrt(a: V) -> V {
+    [a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt()]
+}
+#[inline(always)]
+fn abs(a: V) -> V {
+    [a[0].abs(), a[1].abs(), a[2].abs(), a[3].abs()]
+}
+#[inline(always)]
+fn min(a: V, b: V) -> V {
+    [
+        a[0].min(b[0]),
+        a[1].min(b[1]),
+        a[2].min(b[2]),
+        a[3].min(b[3]),
+    ]
+}
+/// a < b per lane (false for NaN, as the scalar `<`).
+#[inline(always)]
+fn lt(a: V, b: V) -> M {
+    [a[0] < b[0], a[1] < b[1], a[2] < b[2], a[3] < b[3]]
+}
+/// a > b per lane (false for NaN, as the scalar `>`).
+#[inline(always)]
+fn gt(a: V, b: V) -> M {
+    [a[0] > b[0], a[1] > b[1], a[2] > b[2], a[3] > b[3]]
+}
+/// a <= b per lane (false for NaN, as the scalar `<=`).
+#[inline(always)]
+fn le(a: V, b: V) -> M {
+    [a[0] <= b[0], a[1] <= b[1], a[2] <= b[2], a[3] <= b[3]]
+}
+/// a != b per lane (true for NaN, as the scalar `!=`).
+#[inline(always)]
+fn ne(a: V, b: V) -> M {
+    [a[0] != b[0], a[1] != b[1], a[2] != b[2], a[3] != b[3]]
+}
+#[inline(always)]
+fn and(a: M, b: M) -> M {
+    [a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]]
+}
+/// Per lane: `a` where `m`, else `b`.
+#[inline(always)]
+fn sel(m: M, a: V, b: V) -> V {
+    [
+        if m[0] { a[0] } else { b[0] },
+        if m[1] { a[1] } else { b[1] },
+        if m[2] { a[2] } else { b[2] },
+        if m[3] { a[3] } else { b[3] },
+    ]
+}
+/// x0 y0 + x1 y1 + x2 y2, summed left to right (as the scalar dot products).
+#[inline(always)]
+fn dot(a: &[V; 3], b: &[V; 3]) -> V {
+    add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+}
+/// a x b, in the operation order of `contact::cross`.
+#[inline(always)]
+fn cross(a: &[V; 3], b: &[V; 3]) -> [V; 3] {
+    [
+        sub(mul(a[1], b[2]), mul(a[2], b[1])),
+        sub(mul(a[2], b[0]), mul(a[0], b[2])),
+        sub(mul(a[0], b[1]), mul(a[1], b[0])),
+    ]
+}
+
+/// The pair constants the law reads, one lane per pair.
+#[derive(Clone, Copy)]
+pub(super) struct ConstLanes {
+    kn_coef: V,
+    kt_coef: V,
+    gn_coef: V,
+    gt_coef: V,
+    mu: V,
+    mu_r: V,
+}
+
+impl ConstLanes {
+    /// The same constants in every lane (one material pair for the whole system).
+    #[inline(always)]
+    pub(super) fn splat(pc: &PairConstants) -> Self {
+        ConstLanes {
+            kn_coef: splat(pc.kn_coef),
+            kt_coef: splat(pc.kt_coef),
+            gn_coef: splat(pc.gn_coef),
+            gt_coef: splat(pc.gt_coef),
+            mu: splat(pc.mu),
+            mu_r: splat(pc.mu_r),
+        }
+    }
+
+    /// One pair's constants per lane.
+    #[inline(always)]
+    pub(super) fn gather(pc: [&PairConstants; LANES]) -> Self {
+        ConstLanes {
+            kn_coef: pc.map(|p| p.kn_coef),
+            kt_coef: pc.map(|p| p.kt_coef),
+            gn_coef: pc.map(|p| p.gn_coef),
+            gt_coef: pc.map(|p| p.gt_coef),
+            mu: pc.map(|p| p.mu),
+            mu_r: pc.map(|p| p.mu_r),
+        }
+    }
+}
+
+/// Queued touching pairs of one block of the pair pass, and the law's results for them, by
+/// queue slot (structure of arrays, so that lane groups load and store whole vectors).
+pub(super) struct Queue {
+    /// Pair index relative to the block's first pair.
+    pub(super) k: [u32; QUEUE],
+    /// Owner i.
+    pub(super) i: [u32; QUEUE],
+    /// Partner j.
+    pub(super) j: [u32; QUEUE],
+    /// Separation x_i - x_j (minimum image in periodic boxes), m.
+    pub(super) d: [[f64; QUEUE]; 3],
+    /// |x_i - x_j|^2, m^2.
+    pub(super) r2: [f64; QUEUE],
+    /// Queued pairs.
+    pub(super) len: usize,
+    /// Results: force on i, N.
+    fi: [[f64; QUEUE]; 3],
+    /// Torque on i, N m.
+    ti: [[f64; QUEUE]; 3],
+    /// Torque on j, N m.
+    tj: [[f64; QUEUE]; 3],
+    /// Shear history after this step, m.
+    sh: [[f64; QUEUE]; 3],
+    /// Overlap / min(R_i, R_j).
+    overlap: [f64; QUEUE],
+    /// [`contact_severity`] of the pair.
+    severity: [f64; QUEUE],
+}
+
+/// Read-only per-particle arrays and settings the law reads.
+pub(super) struct LawInputs<'a> {
+    pub(super) v: &'a [[f64; 3]],
+    pub(super) omega: &'a [[f64; 3]],
+    pub(super) radius: &'a [f64],
+    pub(super) mass: &'a [f64],
+    pub(super) material: &'a [u32],
+    pub(super) table: &'a crate::material::MaterialTable,
+    /// Lanes of the single pair constants, when every particle pair has the same ones.
+    pub(super) single: Option<ConstLanes>,
+    pub(super) limit_force: bool,
+    /// Time step, s.
+    pub(super) dt: f64,
+}
+
+impl Queue {
+    /// An empty queue.
+    pub(super) const fn new() -> Self {
+        Queue {
+            k: [0; QUEUE],
+            i: [0; QUEUE],
+            j: [0; QUEUE],
+            d: [[0.0; QUEUE]; 3],
+            r2: [0.0; QUEUE],
+            len: 0,
+            fi: [[0.0; QUEUE]; 3],
+            ti: [[0.0; QUEUE]; 3],
+            tj: [[0.0; QUEUE]; 3],
+            sh: [[0.0; QUEUE]; 3],
+            overlap: [0.0; QUEUE],
+            severity: [0.0; QUEUE],
+        }
+    }
+
+    /// Evaluate the queued pairs and empty the queue: pair forces into `outs`, histories into
+    /// `hs` (both by block-relative pair index), force and torque on i added to `fb`, `tb`
+    /// (indexed i - `lo`; the rows were zeroed when they were started), the worst contacts
+    /// noted at `base` + pair index; returns the number of pairs evaluated.
+    /// ROLL: [`crate::contact::ROLL_NONE`] or [`ROLL_CDT`]; UPDATE: advance the histories.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn flush<const ROLL: u8, const UPDATE: bool>(
+        &mut self,
+        inp: &LawInputs<'_>,
+        lo: usize,
+        base: usize,
+        fb: &mut [[f64; 3]],
+        tb: &mut [[f64; 3]],
+        outs: &mut [PairForce],
+        hs: &mut [[f64; 3]],
+        worst: &mut Worst,
+    ) -> usize {
+        let nq = self.len;
+        if nq == 0 {
+            return 0;
+        }
+        // pad the last group with copies of the last pair (evaluated, never stored)
+        let groups = nq.div_ceil(LANES);
+        for q in nq..groups * LANES {
+            self.k[q] = self.k[nq - 1];
+            self.i[q] = self.i[nq - 1];
+            self.j[q] = self.j[nq - 1];
+            for c in 0..3 {
+                self.d[c][q] = self.d[c][nq - 1];
+            }
+            self.r2[q] = self.r2[nq - 1];
+        }
+        for g in 0..groups {
+            self.group::<ROLL, UPDATE>(inp, g * LANES, hs);
+        }
+        // results in queue (= pair) order
+        for q in 0..nq {
+            let (k, i) = (self.k[q] as usize, self.i[q] as usize - lo);
+            debug_assert!(i < fb.len() && i < tb.len() && k < outs.len() && k < hs.len());
+            // SAFETY: i - lo is a row of this block (fb, tb hold its rows), k one of its pairs
+            // (outs, hs hold its pairs): the queue holds only those (the pass asserts the
+            // lengths).
+            let (fa, ta) = unsafe { (fb.get_unchecked_mut(i), tb.get_unchecked_mut(i)) };
+            let fi = [self.fi[0][q], self.fi[1][q], self.fi[2][q]];
+            for c in 0..3 {
+                fa[c] += fi[c];
+                ta[c] += self.ti[c][q];
+            }
+            unsafe {
+                *outs.get_unchecked_mut(k) = PairForce {
+                    fi,
+                    tj: [self.tj[0][q], self.tj[1][q], self.tj[2][q]],
+                };
+                // also without UPDATE: a slipping contact rescales its history (as the scalar law)
+                *hs.get_unchecked_mut(k) = [self.sh[0][q], self.sh[1][q], self.sh[2][q]];
+            }
+            worst.note(self.overlap[q], self.severity[q], base + k);
+        }
+        self.len = 0;
+        nq
+    }
+
+    /// The contact law for queue slots `q0..q0 + LANES`: `contact::ContactInput::pair` and
+    /// `contact::evaluate` (no epsd) with the pair pass's overlap and severity, operation for
+    /// operation; results into the queue's result arrays.
+    #[inline(always)]
+    fn group<const ROLL: u8, const UPDATE: bool>(
+        &mut self,
+        inp: &LawInputs<'_>,
+        q0: usize,
+        hs: &[[f64; 3]],
+    ) {
+        let ii: [usize; LANES] = std::array::from_fn(|l| self.i[q0 + l] as usize);
+        let jj: [usize; LANES] = std::array::from_fn(|l| self.j[q0 + l] as usize);
+        let kk: [usize; LANES] = std::array::from_fn(|l| self.k[q0 + l] as usize);
+        // SAFETY (all get_unchecked below): i and j are particle indices (< n, checked when
+        // the list is built and when a checkpoint is restored); k indexes the block's pairs.
+        let ld = |a: &[f64], ix: &[usize; LANES]| -> V {
+            std::array::from_fn(|l| unsafe { *a.get_unchecked(ix[l]) })
+        };
+        let ld3 = |a: &[[f64; 3]], ix: &[usize; LANES]| -> [V; 3] {
+            let r: [[f64; 3]; LANES] = std::array::from_fn(|l| unsafe { *a.get_unchecked(ix[l]) });
+            [
+                [r[0][0], r[1][0], r[2][0], r[3][0]],
+                [r[0][1], r[1][1], r[2][1], r[3][1]],
+                [r[0][2], r[1][2], r[2][2], r[3][2]],
+            ]
+        };
+        let lane = |a: &[f64; QUEUE]| -> V { std::array::from_fn(|l| a[q0 + l]) };
+        let pc = match inp.single {
+            Some(c) => c,
+            None => ConstLanes::gather(std::array::from_fn(|l| {
+                let (mi, mj) = unsafe {
+                    (
+                        *inp.material.get_unchecked(ii[l]),
+                        *inp.material.get_unchecked(jj[l]),
+                    )
+                };
+                inp.table.get(mi, mj)
+            })),
+        };
+        let (ri, rj) = (ld(inp.radius, &ii), ld(inp.radius, &jj));
+        let (mi, mj) = (ld(inp.mass, &ii), ld(inp.mass, &jj));
+        let d = [lane(&self.d[0]), lane(&self.d[1]), lane(&self.d[2])];
+        let r2 = lane(&self.r2);
+        // the pair pass: r, overlap, unit normal from j to i
+        let radsum = add(ri, rj);
+        let r = sqrt(r2);
+        let delta = sub(radsum, r);
+        let rinv = div(splat(1.0), r);
+        let en = [mul(d[0], rinv), mul(d[1], rinv), mul(d[2], rinv)];
+        // ContactInput::pair (no epsd inertia)
+        let r_eff = div(mul(ri, rj), add(ri, rj));
+        let m_eff = div(mul(mi, mj), add(mi, mj));
+        let half = splat(0.5);
+        let c_i = sub(ri, mul(half, delta));
+        let c_j = sub(rj, mul(half, delta));
+        let vi = ld3(inp.v, &ii);
+        let vj = ld3(inp.v, &jj);
+        let vr = [sub(vi[0], vj[0]), sub(vi[1], vj[1]), sub(vi[2], vj[2])];
+        let w_i = ld3(inp.omega, &ii);
+        let w_j = ld3(inp.omega, &jj);
+        // evaluate: normal::hertz
+        let vn = dot(&vr, &en);
+        let sqrtval = sqrt(mul(r_eff, delta));
+        let kn = mul(pc.kn_coef, sqrtval);
+        let kt = mul(pc.kt_coef, sqrtval);
+        let s = sqrt(mul(sqrtval, m_eff));
+        let gamma_n = mul(pc.gn_coef, s);
+        let gamma_t = mul(pc.gt_coef, s);
+        let fn_elastic = mul(kn, delta);
+        let mut fn_total = sub(fn_elastic, mul(gamma_n, vn));
+        if inp.limit_force {
+            fn_total = sel(lt(fn_total, splat(0.0)), splat(0.0), fn_total);
+        }
+        // relative tangential velocity at the contact point
+        let wr = [
+            add(mul(c_i, w_i[0]), mul(c_j, w_j[0])),
+            add(mul(c_i, w_i[1]), mul(c_j, w_j[1])),
+            add(mul(c_i, w_i[2]), mul(c_j, w_j[2])),
+        ];
+        let wxn = cross(&wr, &en);
+        let vt = [
+            sub(sub(vr[0], mul(vn, en[0])), wxn[0]),
+            sub(sub(vr[1], mul(vn, en[1])), wxn[1]),
+            sub(sub(vr[2], mul(vn, en[2])), wxn[2]),
+        ];
+        // tangential::history
+        let mut shear = ld3(hs, &kk);
+        if UPDATE {
+            let dt = splat(inp.dt);
+            for c in 0..3 {
+                shear[c] = add(shear[c], mul(vt[c], dt));
+            }
+            let rsht = dot(&shear, &en);
+            for c in 0..3 {
+                shear[c] = sub(shear[c], mul(rsht, en[c]));
+            }
+        }
+        let shrmag2 = dot(&shear, &shear);
+        let ft0 = [
+            mul(neg(kt), shear[0]),
+            mul(neg(kt), shear[1]),
+            mul(neg(kt), shear[2]),
+        ];
+        let ft_friction = mul(pc.mu, abs(fn_total));
+        let slip = gt(mul(mul(kt, kt), shrmag2), mul(ft_friction, ft_friction));
+        let nonzero = ne(shrmag2, splat(0.0));
+        let slip_nz = and(slip, nonzero);
+        let ratio = div(ft_friction, mul(kt, sqrt(shrmag2)));
+        let mut ft = [splat(0.0); 3];
+        for c in 0..3 {
+            let slipped = mul(ft0[c], ratio);
+            let stuck = sub(ft0[c], mul(gamma_t, vt[c]));
+            // slip: scaled (or zero when there is no shear); stick: damped
+            ft[c] = sel(slip, sel(nonzero, slipped, splat(0.0)), stuck);
+            shear[c] = sel(slip_nz, div(neg(slipped), kt), shear[c]);
+        }
+        // evaluate: forces and torques
+        let force_i = [
+            add(mul(fn_total, en[0]), ft[0]),
+            add(mul(fn_total, en[1]), ft[1]),
+            add(mul(fn_total, en[2]), ft[2]),
+        ];
+        let nxf = cross(&en, &ft);
+        let (nci, ncj) = (neg(c_i), neg(c_j));
+        let mut torque_i = [mul(nci, nxf[0]), mul(nci, nxf[1]), mul(nci, nxf[2])];
+        let mut torque_j = [mul(ncj, nxf[0]), mul(ncj, nxf[1]), mul(ncj, nxf[2])];
+        if ROLL == ROLL_CDT {
+            // rolling::cdt with lever R*
+            let w = [
+                sub(w_i[0], w_j[0]),
+                sub(w_i[1], w_j[1]),
+                sub(w_i[2], w_j[2]),
+            ];
+            let wmag = sqrt(dot(&w, &w));
+            let none = le(wmag, splat(0.0));
+            let s = div(mul(mul(pc.mu_r, fn_elastic), r_eff), wmag);
+            let mut t = [mul(s, w[0]), mul(s, w[1]), mul(s, w[2])];
+            let dn = dot(&t, &en);
+            for c in 0..3 {
+                t[c] = sub(t[c], mul(dn, en[c]));
+                let rt = sel(none, splat(0.0), t[c]);
+                torque_i[c] = sub(torque_i[c], rt);
+                torque_j[c] = add(torque_j[c], rt);
+            }
+        }
+        // the pass's worst-contact measures
+        let inv_small = div(splat(1.0), min(ri, rj));
+        let overlap = mul(delta, inv_small);
+        let severity: V = std::array::from_fn(|l| contact_severity(vn[l], inv_small[l], inp.dt));
+        for l in 0..LANES {
+            let q = q0 + l;
+            for c in 0..3 {
+                self.fi[c][q] = force_i[c][l];
+                self.ti[c][q] = torque_i[c][l];
+                self.tj[c][q] = torque_j[c][l];
+                self.sh[c][q] = shear[c][l];
+            }
+            self.overlap[q] = overlap[l];
+            self.severity[q] = severity[l];
+        }
+    }
+}
