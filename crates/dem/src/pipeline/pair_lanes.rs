@@ -392,16 +392,24 @@ impl Queue {
         ];
         let ft_friction = mul(pc.mu, abs(fn_total));
         let slip = gt(mul(mul(kt, kt), shrmag2), mul(ft_friction, ft_friction));
-        let nonzero = ne(shrmag2, splat(0.0));
-        let slip_nz = and(slip, nonzero);
-        let ratio = div(ft_friction, mul(kt, sqrt(shrmag2)));
         let mut ft = [splat(0.0); 3];
-        for c in 0..3 {
-            let slipped = mul(ft0[c], ratio);
-            let stuck = sub(ft0[c], mul(gamma_t, vt[c]));
-            // slip: scaled (or zero when there is no shear); stick: damped
-            ft[c] = sel(slip, sel(nonzero, slipped, splat(0.0)), stuck);
-            shear[c] = sel(slip_nz, div(neg(slipped), kt), shear[c]);
+        if slip[0] | slip[1] | slip[2] | slip[3] {
+            let nonzero = ne(shrmag2, splat(0.0));
+            let slip_nz = and(slip, nonzero);
+            let ratio = div(ft_friction, mul(kt, sqrt(shrmag2)));
+            for c in 0..3 {
+                let slipped = mul(ft0[c], ratio);
+                let stuck = sub(ft0[c], mul(gamma_t, vt[c]));
+                // slip: scaled (or zero when there is no shear); stick: damped
+                ft[c] = sel(slip, sel(nonzero, slipped, splat(0.0)), stuck);
+                shear[c] = sel(slip_nz, div(neg(slipped), kt), shear[c]);
+            }
+        } else {
+            // every lane sticks (most groups in a dense bed): no divisions, the divider is
+            // the law's bottleneck (a 256-bit vdivpd costs about two scalar divsd)
+            for c in 0..3 {
+                ft[c] = sub(ft0[c], mul(gamma_t, vt[c]));
+            }
         }
         // evaluate: forces and torques
         let force_i = [
