@@ -1,7 +1,9 @@
 """Regime criteria (Gibson et al. 2010 thresholds, characteristic diameters by hand) and the
 surface-clogging / bottom-up classifier on packings whose answer is known."""
 
+import importlib
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +16,11 @@ from gravelbed.analysis.infiltration import (
     assess_scenario,
     clogging_verdict,
     gibson_regime,
-    percentile_diameter,
 )
 from gravelbed.analysis.synthetic import lattice_packing, layered_bed, make_snapshot
 from gravelbed.cli import app
 from gravelbed.grains import distributions as G
+from gravelbed.grains.distributions import gsd_mass_percentile
 from gravelbed.snapshot import Container
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -50,12 +52,25 @@ def test_gibson_rejects_nonsense():
 def test_lognormal_percentile_by_hand():
     # practically untruncated (6 sigma): D84 = d_m sigma^z84, z84 = 0.994458 -> 2^0.994458 = 1.99233 mm
     g = G.LogNormalGSD(d_m=1e-3, sigma_g=2.0, truncate_sigma=6.0)
-    assert percentile_diameter(g, 84.0) == pytest.approx(1.99233e-3, rel=1e-5)
+    assert gsd_mass_percentile(g, 84.0) == pytest.approx(1.99233e-3, rel=1e-5)
     # count basis: mass median = d_n exp(3 ln^2 sigma) (Hatch-Choate) = exp(3 * 0.480453) = 4.22650 mm; the
     # number truncation at +6 sigma is only 3.92 sigma above the mass median and cuts 4e-5 of the mass, which
     # moves the median by ~5e-5 (relative)
     gc = G.LogNormalGSD(d_m=1e-3, sigma_g=2.0, truncate_sigma=6.0, basis="count")
-    assert percentile_diameter(gc, 50.0) == pytest.approx(4.22650e-3, rel=2e-4)
+    assert gsd_mass_percentile(gc, 50.0) == pytest.approx(4.22650e-3, rel=2e-4)
+
+
+def test_the_old_percentile_name_warns_and_agrees():
+    g = G.LogNormalGSD(d_m=1e-3, sigma_g=2.0, truncate_sigma=6.0)
+    from gravelbed.analysis import infiltration
+
+    with pytest.warns(DeprecationWarning, match="gsd_mass_percentile"):
+        assert infiltration.percentile_diameter(g, 84.0) == gsd_mass_percentile(g, 84.0)
+    sys.modules.pop("gravelbed.infiltration", None)  # the old path's shim warns when it is imported
+    with pytest.warns(DeprecationWarning, match="gravelbed.infiltration"):
+        old_module = importlib.import_module("gravelbed.infiltration")
+    with pytest.warns(DeprecationWarning, match="gsd_mass_percentile"):
+        assert old_module.percentile_diameter(g, 15.0) == gsd_mass_percentile(g, 15.0)
 
 
 def test_lognormal_percentile_matches_a_large_sample():
@@ -68,7 +83,7 @@ def test_lognormal_percentile_matches_a_large_sample():
     for g, tol in cases:
         d = G.sample_count(g, 1_000_000, np.random.default_rng(3))
         for p in (15, 50, 85):
-            assert percentile_diameter(g, p) == pytest.approx(G.characteristic_diameter(d, p), rel=tol)
+            assert gsd_mass_percentile(g, p) == pytest.approx(G.characteristic_diameter(d, p), rel=tol)
 
 
 def test_paper_cases_by_hand():

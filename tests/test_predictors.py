@@ -1,8 +1,10 @@
 """Empirical predictors and packing models against hand-computed values and known limits."""
 
+import importlib
 import inspect
 import json
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -150,6 +152,31 @@ def test_grading_statistics_two_classes():
     assert st["sigma_phi"][0] == pytest.approx(2.5)
     assert P.fraction_finer([[0.5, 0.5]], [2.0], 2.0)[0] == pytest.approx(0.5)
     assert P.representative_diameters([2.0]) == pytest.approx([math.sqrt(0.125), math.sqrt(128)])
+
+
+def test_class_fraction_percentile_is_the_rule_of_a_sample():
+    """D_p of class fractions (rows, open ends bounded at 0.0625 and 64 mm) and D_p of the
+    GrainSizeSample with those bounds as its outer edges: one log-linear rule, two shapes of input."""
+    from gravelbed.grains.sample import GrainSizeSample
+
+    F = np.array([[0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.15, 0.1, 0.0], [0.3, 0, 0, 0, 0, 0, 0, 0.2, 0.5]])
+    for row in F:
+        sample = GrainSizeSample.from_class_fractions([0.0625, *PAPER_EDGES, 64.0], row)
+        for p in (5, 10, 16, 50, 84, 90, 99):
+            got = P.class_fraction_percentile(row[None, :], PAPER_EDGES, p)[0]
+            assert got == pytest.approx(sample.percentile(p), rel=1e-12), p
+
+
+def test_the_old_percentile_name_warns_and_agrees():
+    F = np.array([[0.2, 0.3, 0.5]])
+    with pytest.warns(DeprecationWarning, match="class_fraction_percentile"):
+        old = P.percentile_diameter(F, [1.0, 4.0], 50.0)
+    assert old == P.class_fraction_percentile(F, [1.0, 4.0], 50.0)
+    sys.modules.pop("gravelbed.predictors", None)  # the old path's shim warns when it is imported
+    with pytest.warns(DeprecationWarning, match="gravelbed.predictors"):
+        old_module = importlib.import_module("gravelbed.predictors")
+    with pytest.warns(DeprecationWarning, match="class_fraction_percentile"):
+        assert old_module.percentile_diameter(F, [1.0, 4.0], 50.0) == old
 
 
 def test_bad_fractions_rejected():

@@ -15,9 +15,9 @@ Regime criteria (published thresholds; diameters by mass, D for the gravel, d fo
   D_m/d_m = 52.69 (printed "52,69"). Reported as a secondary indicator; it ignores sorting.
 
 For a log-normal GSD the characteristic diameters are computed exactly (inverse normal CDF of the truncated
-mass distribution; see :func:`percentile_diameter`), for the other kinds from the grain list that
-:mod:`gravelbed.grains.distributions` samples, through
-:func:`gravelbed.grains.distributions.characteristic_diameter`.
+mass distribution), for the other kinds from the grain list that :mod:`gravelbed.grains.distributions`
+samples, through :func:`gravelbed.grains.distributions.characteristic_diameter`; both in
+:func:`gravelbed.grains.distributions.gsd_mass_percentile`.
 
 Profile analysis: :func:`analyse_snapshot` splits grains into gravel and fines at ``fines_mm`` (2 mm, the
 sand/gravel boundary the paper's Data-classification-2 uses), finds the gravel surface z_s from the gravel
@@ -43,7 +43,6 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.special import ndtr, ndtri
 
 from ..grains import distributions as _gsd
 from . import sections as _sections
@@ -56,7 +55,6 @@ __all__ = [
     "CLOGGING_INDEX_THRESHOLD",
     "RegimeAssessment",
     "InfiltrationProfile",
-    "percentile_diameter",
     "gibson_regime",
     "assess_regime",
     "scenario_pair",
@@ -75,8 +73,6 @@ GIBSON_PERCOLATION_MIN = 15.4
 PAPER_PERCOLATION_DM_RATIO = (30.0, 70.0)
 #: |clogging index| at which one end layer holds twice the other's fines
 CLOGGING_INDEX_THRESHOLD = 1.0 / 3.0
-#: grains sampled to estimate percentiles of non-log-normal GSDs
-_SAMPLE_N = 200_000
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -138,32 +134,22 @@ def schiller_naumann_velocity(
 
 
 def percentile_diameter(gsd, percent: float) -> float:
-    """D_p by mass (m): the diameter than which ``percent`` % of the mass is finer.
+    """Deprecated for one release: :func:`gravelbed.grains.distributions.gsd_mass_percentile` (D_p by
+    mass of a GSD, m), its one home; the name ``percentile_diameter`` also meant the D_p of class fractions
+    (:func:`gravelbed.grains.predictors.class_fraction_percentile`)."""
+    import warnings
 
-    Log-normal: the mass distribution of a log-normal number distribution is log-normal with the same σ_g
-    and median d_m (basis "mass") or d_n·exp(3 ln²σ_g) (basis "count", Hatch–Choate), and truncating one
-    truncates the other at the same diameters, so D_p = exp(μ + s Φ⁻¹(Φ(a) + p (Φ(b) − Φ(a)))) with
-    a, b the truncation limits in standard units — exact. Uniform: d. Others: from 200 000 grains sampled
-    with a fixed seed (:func:`gravelbed.grains.distributions.characteristic_diameter`, mass basis).
-    """
-    if not (0.0 < percent < 100.0):
-        raise ValueError(f"percent = {percent}: must be in (0, 100)")
-    if isinstance(gsd, _gsd.UniformGSD):
-        return gsd.d
-    if isinstance(gsd, _gsd.LogNormalGSD):
-        if gsd.sigma_g == 1.0:
-            return gsd.d_m
-        s = math.log(gsd.sigma_g)
-        mu = math.log(gsd.d_m) + (3.0 * s * s if gsd.basis == "count" else 0.0)
-        lo, hi = gsd.limits()
-        a, b = ndtr((math.log(lo) - mu) / s), ndtr((math.log(hi) - mu) / s)
-        return float(math.exp(mu + s * ndtri(a + percent / 100.0 * (b - a))))
-    d = _gsd.sample_count(gsd, _SAMPLE_N, np.random.default_rng(20100402))
-    return _gsd.characteristic_diameter(d, percent, basis="mass")
+    warnings.warn(
+        "gravelbed.analysis.infiltration.percentile_diameter is deprecated and will be removed: "
+        "use gravelbed.grains.distributions.gsd_mass_percentile",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return _gsd.gsd_mass_percentile(gsd, percent)
 
 
 def _median_by_mass(gsd) -> float:
-    return percentile_diameter(gsd, 50.0)
+    return _gsd.gsd_mass_percentile(gsd, 50.0)
 
 
 def gibson_regime(ratio: float) -> str:
@@ -198,7 +184,7 @@ class RegimeAssessment:
 
 def assess_regime(gravel, fines) -> RegimeAssessment:
     """Regime of fines (GSD) infiltrating into gravel (GSD) by Gibson et al.'s D15/d85 thresholds."""
-    D15, d85 = percentile_diameter(gravel, 15.0), percentile_diameter(fines, 85.0)
+    D15, d85 = _gsd.gsd_mass_percentile(gravel, 15.0), _gsd.gsd_mass_percentile(fines, 85.0)
     D50, d50 = _median_by_mass(gravel), _median_by_mass(fines)
     if not D50 > d50:
         raise ValueError(

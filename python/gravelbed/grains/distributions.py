@@ -45,10 +45,13 @@ __all__ = [
     "class_mass_fractions",
     "characteristic_diameter",
     "characteristic_diameters",
+    "gsd_mass_percentile",
     "geometric_stats",
 ]
 
 _SUM_TOL = 1e-6
+#: grains sampled by :func:`gsd_mass_percentile` to estimate the percentiles of GSDs with no closed form
+_PERCENTILE_SAMPLE_N = 200_000
 
 
 class _Base(BaseModel):
@@ -370,6 +373,48 @@ def characteristic_diameter(diameters, percent: float, basis: str = "mass") -> f
 def characteristic_diameters(diameters, percents=(10, 16, 50, 84, 90), basis: str = "mass") -> dict:
     """{"D10": ..., "D50": ...} for the given percentages."""
     return {f"D{p:g}": characteristic_diameter(diameters, p, basis) for p in percents}
+
+
+def gsd_mass_percentile(gsd, percent: float) -> float:
+    """D_p by mass (m) of a distribution: the diameter than which ``percent`` % of the mass is finer.
+
+    Log-normal: the mass distribution of a log-normal number distribution is log-normal with the same σ_g
+    and median d_m (basis "mass") or d_n·exp(3 ln²σ_g) (basis "count", Hatch–Choate), and truncating one
+    truncates the other at the same diameters, so D_p = exp(μ + s Φ⁻¹(Φ(a) + p (Φ(b) − Φ(a)))) with
+    a, b the truncation limits in standard units — exact. Uniform: d. Others: from 200 000 grains sampled
+    with a fixed seed (:func:`characteristic_diameter`, mass basis), so the value is the same every call.
+
+    Parameters
+    ----------
+    gsd : UniformGSD, SizesGSD, DiscreteGSD or LogNormalGSD
+        The distribution (diameters in m).
+    percent : float
+        p, in (0, 100) (% of the mass finer).
+
+    Returns
+    -------
+    float
+        D_p in m.
+
+    Raises
+    ------
+    ValueError
+        If ``percent`` is not in (0, 100).
+    """
+    if not (0.0 < percent < 100.0):
+        raise ValueError(f"percent = {percent}: must be in (0, 100)")
+    if isinstance(gsd, UniformGSD):
+        return gsd.d
+    if isinstance(gsd, LogNormalGSD):
+        if gsd.sigma_g == 1.0:
+            return gsd.d_m
+        s = math.log(gsd.sigma_g)
+        mu = math.log(gsd.d_m) + (3.0 * s * s if gsd.basis == "count" else 0.0)
+        lo, hi = gsd.limits()
+        a, b = ndtr((math.log(lo) - mu) / s), ndtr((math.log(hi) - mu) / s)
+        return float(math.exp(mu + s * ndtri(a + percent / 100.0 * (b - a))))
+    d = sample_count(gsd, _PERCENTILE_SAMPLE_N, np.random.default_rng(20100402))
+    return characteristic_diameter(d, percent, basis="mass")
 
 
 def geometric_stats(diameters, basis: str = "mass") -> tuple[float, float]:

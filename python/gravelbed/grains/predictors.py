@@ -31,7 +31,7 @@ __all__ = [
     "PredictorValidityWarning",
     "class_bounds",
     "representative_diameters",
-    "percentile_diameter",
+    "class_fraction_percentile",
     "fraction_finer",
     "sorting_phi",
     "grading_statistics",
@@ -110,10 +110,13 @@ def _fractions(F, m: int) -> np.ndarray:
     return np.clip(F, 0.0, None) / s
 
 
-def percentile_diameter(
+def class_fraction_percentile(
     F, edges_mm, p: float, lower_mm: float = 0.0625, upper_mm: float = 64.0
 ) -> np.ndarray:
-    """D_p (mm) per row, p in (0, 100): log-linear interpolation of the cumulative curve."""
+    """D_p (mm) per row of class fractions, p in (0, 100): log-linear interpolation of the cumulative curve.
+
+    The same rule as :meth:`gravelbed.grains.sample.GrainSizeSample.percentile`, vectorised over rows of
+    the open-ended classes of ``edges_mm`` (bounded at ``lower_mm`` and ``upper_mm``)."""
     lo, hi = class_bounds(edges_mm, lower_mm, upper_mm)
     F = _fractions(F, lo.size)
     q = p / 100.0
@@ -125,6 +128,21 @@ def percentile_diameter(
     t = np.where(fj > 0, (q - cum_lo[rows, j]) / np.where(fj > 0, fj, 1.0), 0.5)
     t = np.clip(t, 0.0, 1.0)
     return np.exp(np.log(lo[j]) + t * (np.log(hi[j]) - np.log(lo[j])))
+
+
+def percentile_diameter(
+    F, edges_mm, p: float, lower_mm: float = 0.0625, upper_mm: float = 64.0
+) -> np.ndarray:
+    """Deprecated for one release: :func:`class_fraction_percentile` (D_p of class fractions, mm); the name
+    ``percentile_diameter`` also meant the D_p by mass of a GSD
+    (:func:`gravelbed.grains.distributions.gsd_mass_percentile`)."""
+    warnings.warn(
+        "gravelbed.grains.predictors.percentile_diameter is deprecated and will be removed: "
+        "use gravelbed.grains.predictors.class_fraction_percentile",
+        DeprecationWarning,
+        stacklevel=2,
+    )
+    return class_fraction_percentile(F, edges_mm, p, lower_mm, upper_mm)
 
 
 def fraction_finer(
@@ -154,7 +172,9 @@ def grading_statistics(
     """D10, D16, D50, D84, D90 (mm), Dg (geometric mean, mm), σφ, σg per row."""
     d = representative_diameters(edges_mm, lower_mm, upper_mm)
     Fn = _fractions(F, d.size)
-    out = {f"D{p}": percentile_diameter(Fn, edges_mm, p, lower_mm, upper_mm) for p in (10, 16, 50, 84, 90)}
+    out = {
+        f"D{p}": class_fraction_percentile(Fn, edges_mm, p, lower_mm, upper_mm) for p in (10, 16, 50, 84, 90)
+    }
     out["Dg"] = np.exp2(-(Fn @ -np.log2(d)))
     out["sigma_phi"] = sorting_phi(Fn, edges_mm, lower_mm, upper_mm)
     out["sigma_g"] = np.exp2(out["sigma_phi"])
