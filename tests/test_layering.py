@@ -227,6 +227,27 @@ def test_the_shared_peer_code_imports_no_backend():
         assert not missing, (backend.__name__, missing)
 
 
+def test_the_learning_code_imports_no_workflow():
+    """learn/ sits below workflows/: the workflows train and score the models, never the other way round
+    (the skill tables' formulas, made from a campaign's design, are passed in by
+    gravelbed.workflows.campaign.formulas). No module of learn/ imports gravelbed.workflows, not even
+    inside a function."""
+    files = sorted((ROOT / "python" / "gravelbed" / "learn").rglob("*.py"))
+    assert len(files) >= 15
+    seen: set[str] = set()
+    for f in files:
+        parts = f.relative_to(ROOT / "python").with_suffix("").parts
+        # a package's __init__ is named one level deeper, so that `.` resolves to the package
+        imported = _imported_modules(f, ".".join(parts))
+        upward = sorted(
+            m for m in imported if m == "gravelbed.workflows" or m.startswith("gravelbed.workflows.")
+        )
+        assert not upward, (f.name, upward)
+        seen |= imported
+    # the resolution of relative imports is checked on imports learn/ does make, lazy ones included
+    assert {"gravelbed.learn.portable", "gravelbed.learn.campaign_data", "gravelbed.io.tables"} <= seen
+
+
 def test_old_peer_common_path_warns_and_reexports():
     """Issue 14: an import path named in earlier docs stays one release as a re-export shim."""
     import importlib

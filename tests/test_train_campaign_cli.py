@@ -72,3 +72,24 @@ def test_noise_level_of_the_synthetic_campaign_is_recovered(tmp_path):
     nf = noise_floor(load_campaign(tmp_path / "c.parquet"))
     # 80 pairs: the pooled sd has a relative standard error of 1/sqrt(2·80) = 8 %
     assert abs(nf["sigma_seed"] / NOISE - 1) < 0.25
+
+
+def test_the_formulas_are_made_only_with_the_design_that_drew_the_campaign(tmp_path):
+    """The skill tables' formulas rebuild each packing's GSD from the design: with another design (the
+    synthetic campaign's hash is not the shipped design's) or none there are none; with the shipped design
+    and campaign, one row per packing and a column per formula, porosities in (0, 1)."""
+    import numpy as np
+
+    from gravelbed.learn.campaign_data import load_campaign
+    from gravelbed.workflows.campaign.formulas import campaign_formulas, shipped_design
+
+    write_campaign(tmp_path / "c.parquet", n_lognormal=10, n_bimodal=5)
+    design = shipped_design()
+    assert campaign_formulas(load_campaign(tmp_path / "c.parquet"), design) is None
+    shipped = load_campaign()
+    assert campaign_formulas(shipped, None) is None
+    rows = np.array([int(np.flatnonzero(shipped.family == f)[0]) for f in np.unique(shipped.family)[:3]])
+    table = campaign_formulas(shipped.subset(rows), design)
+    assert table is not None and len(table) == len(rows) and table.shape[1] >= 5
+    v = table.to_numpy(dtype=float)
+    assert np.all((v[np.isfinite(v)] > 0) & (v[np.isfinite(v)] < 1)) and np.isfinite(v).mean() > 0.5

@@ -164,12 +164,17 @@ def _print_skill(sk: dict) -> None:
 
 
 def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ensemble: int, seed: int) -> None:
+    from ..learn.campaign_data import load_campaign
     from ..learn.campaign_training import train_from_campaign
     from ..learn.portable import PortableModel
+    from ..workflows.campaign.formulas import campaign_formulas, shipped_design
 
-    path = None if campaign == "shipped" else Path(campaign)
+    data = load_campaign(None if campaign == "shipped" else Path(campaign))
+    # the skill tables' formulas, from the shipped design when it drew this campaign (else none)
+    formulas = campaign_formulas(data, shipped_design()) if skill else None
     est, rep = train_from_campaign(
-        path,
+        data,
+        formulas,
         select=select,
         skill=skill,
         n_ensemble=ensemble,
@@ -198,9 +203,8 @@ def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ense
 
 
 def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | None = None) -> None:
-    from ..learn.campaign_data import SHIPPED_DESIGN, shipped_path
     from ..learn.skill import skill_tables
-    from ..workflows.campaign.design import load_design
+    from ..workflows.campaign.formulas import campaign_formulas, shipped_design
 
     if m.kind != "sample":
         raise ValueError(f"{model}: --by needs a sample-level model (this one is per-plane)")
@@ -211,7 +215,7 @@ def _evaluate_by(m, model: Path, by: str, campaign: str | None, figure: Path | N
 
     data = load_campaign(None if campaign is None else Path(campaign))
     schemes = ("gsd",) if by == "gsd" else ("family", "extrapolation")
-    sk = skill_tables(data, params, load_design(shipped_path(SHIPPED_DESIGN)), schemes=schemes,
+    sk = skill_tables(data, params, campaign_formulas(data, shipped_design()), schemes=schemes,
                       progress=lambda msg: err_console.print(msg))  # fmt: skip
     console.print(
         f"{model.name}: its training settings {params}, refitted on each training side", highlight=False

@@ -13,13 +13,16 @@ import datetime as _dt
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .campaign_data import SHIPPED_DESIGN, CampaignData, load_campaign, shipped_path
+from .campaign_data import CampaignData, load_campaign
 from .portable import SHIPPED_MODEL, shipped_model_path  # re-exported: their home is learn.portable
 from .sample_model import SamplePorosityRegressor
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = [
     "DEFAULT_PARAMS",
@@ -61,8 +64,8 @@ def _domain_card(data: CampaignData, features: list[str], X: np.ndarray) -> dict
 
 
 def train_from_campaign(
-    campaign: str | Path | None = None,
-    design: str | Path | None = None,
+    campaign: str | Path | CampaignData | None = None,
+    formulas: pd.DataFrame | None = None,
     select: bool = True,
     params: dict[str, Any] | None = None,
     n_ensemble: int = 5,
@@ -74,15 +77,17 @@ def train_from_campaign(
 ) -> tuple[SamplePorosityRegressor, dict[str, Any]]:
     """Fit the sample-level surrogate on a campaign table (default: the shipped one).
 
+    ``campaign``: a campaign table file, or one already read (:func:`load_campaign`); None: the shipped one.
+    ``formulas``: the formulas' porosity of every packing, for the skill tables (:func:`gravelbed.learn.
+    skill.skill_tables`; :func:`gravelbed.workflows.campaign.formulas.campaign_formulas` makes it from the
+    design that drew the campaign, the shipped design for the shipped campaign); None leaves them out.
     ``select``: choose the candidate by grouped CV (else ``params``, default :data:`DEFAULT_PARAMS`).
-    ``skill``: measure held-out skill for the card (needs the design file, default the shipped design, for
-    the formulas fed each packing's GSD). Returns the fitted estimator and a report with ``selection``,
-    ``skill`` tables and ``doc`` (the model document to save)."""
-    from ..workflows.campaign.design import load_design
+    ``skill``: measure held-out skill for the card. Returns the fitted estimator and a report with
+    ``selection``, ``skill`` tables and ``doc`` (the model document to save)."""
     from .selection import select_model
     from .skill import skill_tables
 
-    data = load_campaign(campaign)
+    data = campaign if isinstance(campaign, CampaignData) else load_campaign(campaign)
     report: dict[str, Any] = {"campaign": data.summary()}
     if select:
         chosen, table = select_model(data, n_splits=n_splits, seed=seed, progress=progress)
@@ -95,9 +100,7 @@ def train_from_campaign(
         cols = ["candidate", "portable", "rmse", "rmse_over_best_portable"]
         metrics["selection"] = _records(report["selection"][cols])
     if skill:
-        dpath = Path(design) if design is not None else shipped_path(SHIPPED_DESIGN)
-        loaded = load_design(dpath)
-        sk = skill_tables(data, full, loaded, n_splits=n_splits, seed=seed, progress=progress)
+        sk = skill_tables(data, full, formulas, n_splits=n_splits, seed=seed, progress=progress)
         report["skill"] = sk
         metrics["noise_floor"] = sk["noise_floor"]
         metrics.update({k: _records(v) for k, v in sk["tables"].items()})

@@ -11,21 +11,25 @@ Next to the surrogate, on the same held-out packings: the seed-to-seed noise flo
 deviation between replicate seeds of one GSD — the RMSE of a perfect GSD → porosity map), the training mean,
 and every empirical predictor and the LPM/CPM packing models of ``gravelbed porosity``, fed the exact
 classes of the packing's grain size distribution at its nominal D50 (not class mid-points of a sieve
-table) and scored against the packing's bulk porosity.
+table) and scored against the packing's bulk porosity. That table of formulas is made from the campaign's
+design by :mod:`gravelbed.workflows.campaign.formulas` and passed in: nothing here imports the workflows.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .campaign_data import CampaignData
 from .sample_model import SamplePorosityRegressor, grouped_folds
 
-__all__ = ["SCHEMES", "cross_validated", "formula_table", "noise_floor", "scores", "skill_tables"]
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["SCHEMES", "cross_validated", "noise_floor", "scores", "skill_tables"]
 
 SCHEMES = ("gsd", "family", "extrapolation")
 #: the extrapolation fold holds out bimodal mixtures above this quantile of the design fines fraction
@@ -140,50 +144,25 @@ def cross_validated(
     }
 
 
-def formula_table(data: CampaignData, design: Any) -> Any:
-    """Porosity of every packing by every formula of ``gravelbed porosity`` (empirical predictors, LPM,
-    CPM), fed the packing's own GSD classes at its nominal D50 (mm); a DataFrame (packings × methods)."""
-    import warnings
-
-    import pandas as pd
-
-    from ..workflows.campaign.design import draw_points
-    from ..workflows.campaign.shapes import design_sample, point_gsd
-    from ..workflows.sample_porosity import sample_results
-
-    points = {p.point_id: p for p in draw_points(design)}
-    out = []
-    for pid in data.table["point_id"]:
-        p = points[str(pid)]
-        gsd = point_gsd(p.kind, p.params, p.nominal_d50_mm / 1000.0, design.curves.get(p.family))
-        s = design_sample(gsd)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            rec = sample_results([s])[0]
-        out.append(
-            {r["method"]: r["porosity"] for r in rec["predictions"] if r["kind"] in ("empirical", "packing")}
-        )
-    return pd.DataFrame(out)
-
-
 def skill_tables(
     data: CampaignData,
     params: dict[str, Any],
-    design: Any | None = None,
+    formulas: pd.DataFrame | None = None,
     schemes: tuple[str, ...] = SCHEMES,
     n_splits: int = 5,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Held-out skill per scheme: a DataFrame per scheme with one row per method (the surrogate, the
-    training mean, every formula when ``design`` is the design that drew the campaign) scored on the same
-    held-out packings, plus the noise floor. Also per-family rows of the surrogate under ``gsd``."""
+    training mean, every formula of ``formulas``) scored on the same held-out packings, plus the noise
+    floor. Also per-family rows of the surrogate under ``gsd``.
+
+    ``formulas``: porosity of every packing of ``data`` (rows in the order of ``data.table``) by every
+    formula, one column per method, as :func:`gravelbed.workflows.campaign.formulas.campaign_formulas`
+    makes it from the design that drew the campaign; None leaves the formulas out."""
     import pandas as pd
 
     floor = noise_floor(data)
-    # the formulas need each packing's GSD, rebuilt from the design that drew it (same design hash only)
-    same = design is not None and data.meta.get("design_sha256") == getattr(design, "sha256", None)
-    formulas = formula_table(data, design) if same else None
     tables = {}
     predictions = {}
     for scheme in schemes:
