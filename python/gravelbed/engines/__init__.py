@@ -20,7 +20,25 @@ class EngineUnavailable(RuntimeError):
 
 
 def get_engine(name: str) -> ModuleType:
-    """The backend module for ``name`` (one of :data:`ENGINES`)."""
+    """The backend module for ``name`` (one of :data:`ENGINES`).
+
+    Parameters
+    ----------
+    name : str
+        ``"native"`` (gravelbed's Rust engine), ``"liggghts"`` or ``"lammps"``.
+
+    Returns
+    -------
+    module
+        The backend module; its ``run(scenario, outdir, resume=False, progress=None)`` returns a
+        :class:`gravelbed.snapshot.Snapshot` (SI units: m, kg, s).
+
+    Raises
+    ------
+    EngineUnavailable
+        If ``name`` is not one of :data:`ENGINES`, its module (or the compiled ``gravelbed._dem`` it needs)
+        is not installed, or the module has no ``run``.
+    """
     if name not in ENGINES:
         raise EngineUnavailable(f"engine {name!r}: must be one of {', '.join(ENGINES)}")
     try:

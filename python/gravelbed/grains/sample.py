@@ -42,7 +42,8 @@ Statistics:
 * D10 … D90, Cu = D60/D10 and Cc = D30²/(D10·D60) (the uniformity and curvature coefficients of the
   Unified Soil Classification, ASTM D2487).
 
-Size (~680 lines, over the package's ~600): one job, what one sample says. The scales and the Folk & Ward
+Size (~850 lines, over the package's ~600, a quarter of them the numpydoc sections of the constructors): one
+job, what one sample says. The scales and the Folk & Ward
 / moment statistics are the vocabulary of ``GrainSizeSample`` and have no other user of their own; split
 off they would be one module importing the other for every line.
 """
@@ -285,12 +286,51 @@ class GrainSizeSample:
     # ---- constructors ------------------------------------------------------------------------
     @classmethod
     def from_class_fractions(cls, edges_mm, fractions, name: str = "sample") -> GrainSizeSample:
-        """Class edges (mm, n+1) and mass fractions (n) summing to 1 ± 1e-3."""
+        """Class edges (mm, n+1) and mass fractions (n) summing to 1 ± 1e-3.
+
+        Parameters
+        ----------
+        edges_mm : array_like
+            n+1 strictly increasing class edges, mm.
+        fractions : array_like
+            n mass fractions ≥ 0 (−), summing to 1 ± 1e-3 (stored normalised).
+        name : str
+            The sample's name in tables and messages.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            If the edges do not increase, the counts do not match, a fraction is negative or the sum is
+            off; the message names the argument.
+        """
         return cls(tuple(_as_1d(edges_mm, "edges_mm")), tuple(_as_1d(fractions, "fractions")), name)
 
     @classmethod
     def from_class_masses(cls, edges_mm, masses, name: str = "sample") -> GrainSizeSample:
-        """Class edges (mm) and masses per class (any unit, ≥ 0), normalised to fractions."""
+        """Class edges (mm) and masses per class (any unit, ≥ 0), normalised to fractions.
+
+        Parameters
+        ----------
+        edges_mm : array_like
+            n+1 strictly increasing class edges, mm.
+        masses : array_like
+            n masses ≥ 0, any one unit (g, kg, ...), not all 0.
+        name : str
+            The sample's name.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            For a negative or all-zero mass, or edges as :meth:`from_class_fractions`.
+        """
         m = _as_1d(masses, "masses")
         if np.any(m < 0):
             raise ValueError(f"masses: must be ≥ 0, got {m.tolist()}")
@@ -304,7 +344,27 @@ class GrainSizeSample:
 
         Each diameter is taken as the log mid-point of its class: inner edges are the geometric means of
         neighbouring diameters, the outer edges mirror them (d0²/e1, dn²/en), so the geometric moments
-        of the sample use exactly these diameters. A single diameter gets the class [d·2^−¼, d·2^¼]."""
+        of the sample use exactly these diameters. A single diameter gets the class [d·2^−¼, d·2^¼].
+
+        Parameters
+        ----------
+        diameters_mm : array_like
+            Strictly increasing representative diameters, mm.
+        fractions : array_like
+            One mass fraction (−) per diameter, summing to 1 ± 1e-3.
+        name : str
+            The sample's name.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            If there is no diameter, they do not increase, or the fractions are as
+            :meth:`from_class_fractions` refuses.
+        """
         d = _as_1d(diameters_mm, "diameters_mm")
         if d.size == 0:
             raise ValueError("diameters_mm: empty")
@@ -336,7 +396,29 @@ class GrainSizeSample:
         at 100 % is added at ``upper_mm`` or, by default, one step above the coarsest point, the step
         being the ratio of the two coarsest sizes (Parker's calculator uses the next whole-ψ size instead,
         which makes a 63–64 mm class above a 63 mm sieve). Each extension gives a
-        :class:`GrainSizeWarning` and a note."""
+        :class:`GrainSizeWarning` and a note.
+
+        Parameters
+        ----------
+        sizes_mm : array_like
+            At least two distinct sizes, mm (any order; sorted here).
+        percent_finer : array_like
+            % of the mass finer than each size, 0–100, non-decreasing with size.
+        name : str
+            The sample's name.
+        lower_mm, upper_mm : float, optional
+            Where the curve reaches 0 % and 100 % when it does not (mm); default by the rules above.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            For fewer than two or repeated sizes, a % finer outside 0–100, decreasing or 0 everywhere, or
+            ``lower_mm``/``upper_mm`` on the wrong side of the curve.
+        """
         s = _as_1d(sizes_mm, "sizes_mm")
         p = _as_1d(percent_finer, "percent_finer")
         if s.size != p.size:
@@ -408,7 +490,31 @@ class GrainSizeSample:
         """A sieve table: apertures (mm, any order) with the mass retained on each sieve, and the mass in
         the pan. Mass retained on a sieve lies between its aperture and the next larger one; the pan
         (finer than the smallest aperture) and the mass on the top sieve become end classes by the rules
-        of :meth:`from_percent_finer` (or ``lower_mm``/``upper_mm``). Masses ≥ 0, any unit."""
+        of :meth:`from_percent_finer` (or ``lower_mm``/``upper_mm``). Masses ≥ 0, any unit.
+
+        Parameters
+        ----------
+        apertures_mm : array_like
+            Sieve apertures, mm, any order, no two equal.
+        retained : array_like
+            Mass retained on each sieve (same order), ≥ 0, any one unit.
+        pan : float
+            Mass in the pan (finer than the smallest aperture), same unit.
+        name : str
+            The sample's name.
+        lower_mm, upper_mm : float, optional
+            Lower bound of the pan class and upper bound of the top class, mm (default as
+            :meth:`from_percent_finer`).
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            If the counts differ, a mass is negative, the total is 0 or two apertures are equal.
+        """
         a = _as_1d(apertures_mm, "apertures_mm")
         m = _as_1d(retained, "retained")
         if a.size != m.size:
@@ -452,7 +558,29 @@ class GrainSizeSample:
         classes over μ ± 4σ (99.994 % of the mass; the truncated tails are renormalised). With more
         percentiles than the fit has free parameters, the largest misfit |D_fit/D_given − 1| goes into a
         note and a :class:`GrainSizeWarning`. ``method="interpolate"``: the percentiles are taken as
-        points of the % finer curve, extended to 0 % and 100 % as in :meth:`from_percent_finer`."""
+        points of the % finer curve, extended to 0 % and 100 % as in :meth:`from_percent_finer`.
+
+        Parameters
+        ----------
+        percentiles : mapping of float to float
+            {p: D_p}: at least two, p in (0, 100) (% finer), D_p in mm, increasing with p.
+        name : str
+            The sample's name.
+        method : {"lognormal", "interpolate"}
+            A log-normal fit, or the points of the curve (see above).
+        lower_mm, upper_mm : float, optional
+            For ``"interpolate"``: where the curve reaches 0 % and 100 %, mm.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            For fewer than two percentiles, p outside (0, 100), D_p not increasing with p, an unknown
+            ``method``, or a fit without spread.
+        """
         if len(percentiles) < 2:
             raise ValueError(f"percentiles: need at least 2 (e.g. D16 and D84), got {dict(percentiles)}")
         p = _as_1d(list(percentiles.keys()), "percentiles (p)")
@@ -516,7 +644,32 @@ class GrainSizeSample:
     ) -> GrainSizeSample:
         """A log-normal (by mass) with median ``d_g_mm`` and geometric standard deviation ``sigma_g``,
         in classes ``step_phi`` φ wide (¼ φ by default) centred on the median over ± ``span`` standard
-        deviations; the tails beyond are cut off and the fractions renormalised."""
+        deviations; the tails beyond are cut off and the fractions renormalised.
+
+        Parameters
+        ----------
+        d_g_mm : float
+            Median (geometric mean) diameter by mass, mm, > 0.
+        sigma_g : float
+            Geometric standard deviation (−), > 1.
+        name : str
+            The sample's name.
+        span : float
+            Half-width of the classes' range in standard deviations (> 0).
+        source : str
+            How the sample was made (recorded in ``source``).
+        step_phi : float
+            Class width in φ units, in (0, 1].
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            If ``d_g_mm`` ≤ 0, ``sigma_g`` ≤ 1, ``span`` ≤ 0 or ``step_phi`` outside (0, 1].
+        """
         if not (d_g_mm > 0 and sigma_g > 1):
             raise ValueError(f"log-normal: need d_g_mm > 0 and sigma_g > 1, got {d_g_mm}, {sigma_g}")
         if not (0 < step_phi <= 1 and span > 0):
@@ -533,7 +686,24 @@ class GrainSizeSample:
 
     @classmethod
     def from_gsd(cls, gsd, name: str = "sample") -> GrainSizeSample:
-        """From a scenario's :class:`gravelbed.grains.distributions.DiscreteGSD` (edges in m)."""
+        """From a scenario's :class:`gravelbed.grains.distributions.DiscreteGSD` (edges in m).
+
+        Parameters
+        ----------
+        gsd : DiscreteGSD
+            Sieve classes with edges in m (converted to mm here).
+        name : str
+            The sample's name.
+
+        Returns
+        -------
+        GrainSizeSample
+
+        Raises
+        ------
+        ValueError
+            If ``gsd`` is another kind of distribution.
+        """
         from .distributions import DiscreteGSD
 
         if not isinstance(gsd, DiscreteGSD):

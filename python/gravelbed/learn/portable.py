@@ -184,7 +184,23 @@ class PortableModel:
     # -- I/O ---------------------------------------------------------------------------------
     @classmethod
     def load(cls, path: str | os.PathLike) -> PortableModel:
-        """Read and check a model file; every problem is a :class:`ModelFileError` naming the file."""
+        """Read and check a model file; every problem is a :class:`ModelFileError` naming the file.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A model JSON (``format`` :data:`FORMAT`).
+
+        Returns
+        -------
+        PortableModel
+
+        Raises
+        ------
+        ModelFileError
+            If the file is missing or unreadable, not JSON, not a gravelbed model, of a newer format
+            version, or fails the schema check.
+        """
         try:
             with open(path, encoding="utf-8-sig") as fh:
                 doc = json.load(fh)
@@ -282,7 +298,30 @@ class PortableModel:
         return p, clipped
 
     def predict(self, X, validate: bool = True, warn: bool = True) -> np.ndarray:
-        """Porosity (ensemble mean), clipped to (0, 1); warns outside the training range."""
+        """Porosity (ensemble mean), clipped to (0, 1); warns outside the training range.
+
+        Parameters
+        ----------
+        X : array_like, mapping or DataFrame
+            Inputs in the model's feature order (``features``), (n, p) or one row (p,), or with the
+            feature names as columns; fractions (−), ``location`` in m, D-ratios (−) as the model's
+            features are defined.
+        validate : bool
+            Check shapes, finite values and fractions (:mod:`gravelbed.learn.inputs`).
+        warn : bool
+            Warn for rows outside the training range or domain and for clipped predictions.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) porosity (void fraction, −).
+
+        Raises
+        ------
+        InputError
+            For a mis-shaped input, missing columns, non-finite values, negative fractions or fractions
+            that do not sum to 1 (± the model's tolerance), when ``validate``.
+        """
         M, stats = self._prepare(X, validate)
         if warn:
             self._warn_range(M, stats)
@@ -292,7 +331,30 @@ class PortableModel:
 
     def predict_details(self, X, level: float | None = None, validate: bool = True, warn: bool = True):
         """dict: porosity, lower, upper (interval at ``level``), std (ensemble spread),
-        clipped and out_of_range (boolean masks per row)."""
+        clipped and out_of_range (boolean masks per row).
+
+        Parameters
+        ----------
+        X : array_like, mapping or DataFrame
+            As :meth:`predict`.
+        level : float, optional
+            Interval level in (0, 1); default the calibrated one (see :meth:`interval_halfwidth`).
+        validate, warn : bool
+            As :meth:`predict`.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            Per row: ``porosity``, ``lower``, ``upper``, ``std`` (−); ``clipped``, ``out_of_range``,
+            ``inside_domain`` (bool); ``domain_distance`` (standardised, NaN without a domain).
+
+        Raises
+        ------
+        InputError
+            As :meth:`predict`.
+        ValueError
+            If the model carries no prediction interval.
+        """
         M, stats = self._prepare(X, validate)
         oor = self._warn_range(M, stats) if warn else self.out_of_range(M, stats)
         P = self._forward(M, self._B, self._d).T
@@ -318,7 +380,21 @@ class PortableModel:
 
     def check_domain(self, M: np.ndarray, warn: bool = False) -> dict[str, np.ndarray] | None:
         """The applicability-domain test of :class:`gravelbed.learn.domain.ApplicabilityDomain` on
-        prepared inputs M (None for a model without a domain); warns :class:`OutsideDomainWarning`."""
+        prepared inputs M (None for a model without a domain); warns :class:`OutsideDomainWarning`.
+
+        Parameters
+        ----------
+        M : numpy.ndarray
+            (n, p) inputs in the model's feature order (:meth:`prepare`).
+        warn : bool
+            Warn :class:`OutsideDomainWarning` for rows outside the domain.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray or None
+            Per row ``inside`` and ``in_range`` (bool), ``distance`` to the nearest training GSD
+            (standardised) and ``widen`` (the interval's factor, ≥ 1); None for a model without a domain.
+        """
         if self.domain is None:
             return None
         dom = self.domain.check(M, evaluator=self.evaluator, threads=self.threads)
@@ -354,7 +430,22 @@ def _write_json_atomic(path, doc) -> None:
 
 def load_model(path: str | os.PathLike) -> PortableModel:
     """Load a model JSON written by :meth:`gravelbed.learn.estimator.PorosityFNN.save` (numpy only, no
-    scikit-learn)."""
+    scikit-learn).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The model JSON.
+
+    Returns
+    -------
+    PortableModel
+
+    Raises
+    ------
+    ModelFileError
+        As :meth:`PortableModel.load`.
+    """
     return PortableModel.load(path)
 
 
@@ -457,9 +548,40 @@ def predict_porosity(
     default, the middle of the model's training range — the default of ``gravelbed predict``,
     ``porosity``, ``model-input`` and the Fortran/C export.
 
-    Raises :class:`InputError` for a mis-shaped input, missing columns, non-finite values,
-    negative fractions or fractions that do not sum to 1 (± the model's tolerance).
-    Returns an (n,) array, or with ``interval=True`` a tuple (porosity, lower, upper).
+    Parameters
+    ----------
+    model : str, os.PathLike, PortableModel, PorosityFNN or None
+        The model (see above); None: the shipped sample-level model.
+    X : GrainSizeSample, list of them, array_like, mapping or DataFrame
+        The inputs (see above); sample diameters in mm, fractions (−), ``location`` in m.
+    interval : bool
+        Also return the prediction interval.
+    level : float, optional
+        Interval level in (0, 1); default the model's calibrated level.
+    validate : bool
+        Check the inputs (shape, finite values, fractions).
+    location : float, optional
+        Plane location (m) for a per-plane model given a mapping without ``location``.
+    friction : float, optional
+        Grain friction coefficient (−) of a sample-level model's packing (default 0.35).
+    protocol : {"poured", "vibrated"}, optional
+        Packing protocol of a sample-level model (default poured).
+
+    Returns
+    -------
+    numpy.ndarray or tuple of numpy.ndarray
+        (n,) porosity (void fraction, −), or with ``interval=True`` a tuple (porosity, lower, upper).
+
+    Raises
+    ------
+    InputError
+        For a mis-shaped input, missing columns, non-finite values, negative fractions or fractions
+        that do not sum to 1 (± the model's tolerance), or an input of the other kind of model
+        (``location`` for a sample-level one, ``friction``/``protocol`` or a sample for a per-plane one).
+    ModelFileError
+        If ``model`` is a path that is not a readable model file, or the shipped model is missing.
+    TypeError
+        If ``model`` is none of the kinds above.
     """
     if model is None:
         model = load_shipped_model()

@@ -438,7 +438,33 @@ def predict_samples(samples: list[GrainSizeSample], model=SHIPPED, **options) ->
     :class:`gravelbed.learn.portable.PortableModel`; ``options``: friction, protocol, location,
     level, n0, cpm_K,
     frings_p_mm, temperature_c (as :func:`sample_results`, which gives the per-sample statistics, summary
-    and conductivity as well)."""
+    and conductivity as well).
+
+    Parameters
+    ----------
+    samples : list of GrainSizeSample
+        The samples (diameters in mm), at least one.
+    model : str, os.PathLike, PortableModel or None
+        :data:`SHIPPED`, a model JSON, a loaded model, or None for the formulas alone.
+    **options
+        ``friction`` (−), ``protocol``, ``location`` (m), ``level``, ``n0`` (monosized porosity, −),
+        ``cpm_K``, ``frings_p_mm`` (mm), ``temperature_c`` (°C), as :func:`sample_results`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per sample × method; porosity, ``lower``, ``upper`` and ``recommended`` as void fractions
+        (−), ``D50_mm`` in mm.
+
+    Raises
+    ------
+    ValueError
+        For a bad option (e.g. an option of the surrogate with ``model=None``, ``n0`` outside (0, 1)).
+    gravelbed.learn.schema.ModelFileError
+        If ``model`` is a path that is not a readable model file, or the shipped model is missing.
+    gravelbed.learn.inputs.InputError
+        If the surrogate refuses the samples' inputs (e.g. a ``protocol`` it does not know).
+    """
     res = sample_results(list(samples), model, **options)
     df = result_tables(res)["porosity"]
     codes, valid, rec, how, basis = [], [], [], [], []
@@ -461,7 +487,36 @@ def porosity_from_sieve(
 ) -> Any:
     """Porosity by every method for one sieve analysis: apertures (mm) with the mass retained on each
     sieve and the pan mass (any mass unit); a DataFrame as :func:`predict_samples` (default: the formulas
-    and the shipped surrogate; ``friction=``, ``protocol=`` its packing factors, ``model=None`` none)."""
+    and the shipped surrogate; ``friction=``, ``protocol=`` its packing factors, ``model=None`` none).
+
+    Parameters
+    ----------
+    sizes_mm : array_like
+        Sieve apertures, mm.
+    retained : array_like
+        Mass retained on each sieve, any one unit.
+    pan : float
+        Mass in the pan, same unit.
+    name : str
+        The sample's name.
+    model : str, os.PathLike, PortableModel or None
+        As :func:`predict_samples`.
+    **options
+        ``friction`` (−), ``protocol``, ``location`` (m), ``level``, ``n0`` (monosized porosity, −),
+        ``cpm_K``, ``frings_p_mm`` (mm), ``temperature_c`` (°C), as :func:`sample_results`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`predict_samples`.
+
+    Raises
+    ------
+    ValueError
+        For a sieve table :meth:`GrainSizeSample.from_sieve` refuses, or as :func:`predict_samples`.
+    gravelbed.learn.schema.ModelFileError, gravelbed.learn.inputs.InputError
+        As :func:`predict_samples`.
+    """
     s = GrainSizeSample.from_sieve(sizes_mm, retained, pan=pan, name=name)
     return predict_samples([s], model, **options)
 
@@ -472,7 +527,35 @@ def porosity_from_percentiles(
     """Porosity by every method for a sample given as percentiles {p: D_p mm} (or the text
     ``"D10=1.2,D50=6,D90=20"``, :func:`parse_percentiles`): a log-normal through the given D50
     (``method="interpolate"``: the points of the curve; :meth:`GrainSizeSample.from_percentiles`); a
-    DataFrame as :func:`predict_samples` (default: the formulas and the shipped surrogate)."""
+    DataFrame as :func:`predict_samples` (default: the formulas and the shipped surrogate).
+
+    Parameters
+    ----------
+    percentiles : mapping of float to float, or str
+        {p: D_p} with p in (0, 100) (% finer) and D_p in mm, at least two; or ``"D16=2.1,D50=6.3"``.
+    name : str
+        The sample's name.
+    model : str, os.PathLike, PortableModel or None
+        As :func:`predict_samples`.
+    method : {"lognormal", "interpolate"}
+        How the percentiles become a curve (:meth:`GrainSizeSample.from_percentiles`).
+    **options
+        ``friction`` (−), ``protocol``, ``location`` (m), ``level``, ``n0`` (monosized porosity, −),
+        ``cpm_K``, ``frings_p_mm`` (mm), ``temperature_c`` (°C), as :func:`sample_results`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`predict_samples`.
+
+    Raises
+    ------
+    ValueError
+        For malformed percentile text (naming ``--percentiles``), percentiles
+        :meth:`GrainSizeSample.from_percentiles` refuses, or as :func:`predict_samples`.
+    gravelbed.learn.schema.ModelFileError, gravelbed.learn.inputs.InputError
+        As :func:`predict_samples`.
+    """
     if isinstance(percentiles, str):
         percentiles = parse_percentiles(percentiles)
     s = GrainSizeSample.from_percentiles(percentiles, name=name, method=method)
@@ -482,7 +565,35 @@ def porosity_from_percentiles(
 def porosity_from_files(*paths, model=SHIPPED, layout: str = "auto", sheet=None, **options) -> Any:
     """Porosity by every method for every sample in CSV/XLSX files (globs allowed; see
     :mod:`gravelbed.io.samples`); a DataFrame as :func:`predict_samples` (default: the formulas and the
-    shipped surrogate), with the ``file`` column."""
+    shipped surrogate), with the ``file`` column.
+
+    Parameters
+    ----------
+    *paths : str or os.PathLike
+        Files or glob patterns.
+    model : str, os.PathLike, PortableModel or None
+        As :func:`predict_samples`.
+    layout : str
+        As :func:`gravelbed.io.samples.read_samples`.
+    sheet : str or int, optional
+        As :func:`gravelbed.io.samples.read_samples`.
+    **options
+        ``header_row``, ``skip_rows``, ``percentile_method`` go to the reader
+        (:func:`gravelbed.io.samples.read_many`), the others to :func:`predict_samples`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        As :func:`predict_samples`.
+
+    Raises
+    ------
+    OSError, ValueError
+        As :func:`gravelbed.io.samples.read_many` (a missing file, a table that fits no layout, ...) and
+        :func:`predict_samples`.
+    gravelbed.learn.schema.ModelFileError, gravelbed.learn.inputs.InputError
+        As :func:`predict_samples`.
+    """
     from ..io.samples import read_many
 
     read_keys = ("header_row", "skip_rows", "percentile_method")

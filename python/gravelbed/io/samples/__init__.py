@@ -84,7 +84,40 @@ def read_samples(
 
     ``sheet="*"`` reads every sheet of a workbook that holds a table (a lab workbook with one sheet per
     sample): a sheet's only unnamed sample is named after the sheet, and sheets without a size,
-    percentile or class-edge header (a cover sheet, a chart) are skipped with a :class:`GrainSizeWarning`."""
+    percentile or class-edge header (a cover sheet, a chart) are skipped with a :class:`GrainSizeWarning`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.csv`` or ``.xlsx``/``.xlsm`` file. Sizes in the file are in mm unless its header names
+        another unit (µm, cm, φ; converted, see the module docstring).
+    layout : str
+        One of :data:`LAYOUTS`: ``"sieve"``, ``"finer"``, ``"classes"``, ``"diameters"``,
+        ``"percentiles"``, or ``"auto"`` (from the column names).
+    sheet : str or int, optional
+        Workbook sheet by name or 0-based index (default the first), or ``"*"`` for every sheet.
+    percentile_method : {"lognormal", "interpolate"}
+        How a percentile table becomes a curve (:meth:`GrainSizeSample.from_percentiles`).
+    header_row : int, optional
+        1-based row of the column names (default: found in the first rows).
+    skip_rows : int, optional
+        Rows before the column names (``header_row - 1``); give one of the two at most.
+
+    Returns
+    -------
+    list of GrainSizeSample
+        The samples (diameters in mm), in file order, each with ``file`` set.
+
+    Raises
+    ------
+    OSError
+        If the file does not exist.
+    ValueError
+        For an unreadable or empty file, an unknown type or sheet, a table that fits no layout (or two),
+        or a bad value; the message names the file, the column or sample and what was expected.
+    RuntimeError
+        If an XLSX file is given and openpyxl is not installed.
+    """
     p = Path(path)
     if sheet == ALL_SHEETS:
         if p.suffix.lower() not in (".xlsx", ".xlsm"):
@@ -131,7 +164,27 @@ def read_many(
 ) -> list[GrainSizeSample]:
     """The samples of several files (globs expanded, :func:`expand_paths`). With more than one file each
     sample name is prefixed by its file's stem (``bar.xlsx`` sample ``S1`` → ``bar/S1``; a file's only
-    unnamed sample is just ``bar``); names must end up unique. Every file is read before any is used."""
+    unnamed sample is just ``bar``); names must end up unique. Every file is read before any is used.
+
+    Parameters
+    ----------
+    paths : str, os.PathLike or iterable of them
+        Files or glob patterns (``"lab/*.xlsx"``).
+    layout, sheet, percentile_method, header_row, skip_rows
+        As :func:`read_samples`, for every file.
+
+    Returns
+    -------
+    list of GrainSizeSample
+        The samples of all files (diameters in mm), in the order of the expanded paths.
+
+    Raises
+    ------
+    OSError
+        If a file does not exist or a pattern matches none.
+    ValueError
+        If no file is given, sample names repeat across the files, or as :func:`read_samples`.
+    """
     files = expand_paths(paths)
     if not files:
         raise ValueError("no sample files given")

@@ -252,7 +252,51 @@ def run_campaign(
     (a packing with neither is ``pending``): the shipped table is rebuilt this way from the committed store
     while a campaign still runs elsewhere. One run at a time per ``outdir``
     (:func:`gravelbed.io.lock.output_lock`; a second is refused with
-    :class:`~gravelbed.io.lock.OutputLockedError`)."""
+    :class:`~gravelbed.io.lock.OutputLockedError`).
+
+    Parameters
+    ----------
+    loaded : LoadedDesign
+        The design (:func:`gravelbed.workflows.campaign.design.load_design`).
+    outdir : str or Path
+        Folder of the run: one subfolder per packing, the points and the tables.
+    jobs : int
+        Worker processes of the ``"local"`` executor (≥ 1).
+    threads : int, optional
+        Engine threads per packing; default cores // ``jobs`` (local), 1 (dask).
+    scheduler : str or dask.distributed.Client, optional
+        The dask scheduler (``tcp://HOST:PORT``); giving one selects ``executor="dask"``.
+    executor : {"local", "dask", "inline"}, optional
+        Where the packings run (see above).
+    retry_failed : bool
+        Run again the packings whose earlier run failed (else they stay failed).
+    progress : callable, optional
+        Called with a :class:`CampaignStatus` as packings finish.
+    log : callable
+        Receives the run's one-line messages (default ``print``).
+    store : str or Path, optional
+        The results store by scenario fingerprint (see above).
+    order : {"design", "cheapest"}
+        Order in which the packings run.
+    collect_only : bool
+        Run no DEM, only write the tables from the results found.
+    families : sequence of str, optional
+        Run only these families of the design.
+
+    Returns
+    -------
+    CampaignResult
+        The final status and the paths of ``outdir``, the campaign table (``campaign.parquet``: porosity
+        (−), descriptors, grain sizes relative to D50), the profiles table and the points file.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``executor`` or ``order``, ``jobs`` < 1, ``jobs`` × ``threads`` over the machine's
+        cores (local), or a family the design does not have.
+    gravelbed.io.lock.OutputLockedError
+        If another run holds ``outdir``.
+    """
     out = Path(outdir)
     if executor is None:
         executor = "dask" if scheduler is not None else "local"
