@@ -155,6 +155,10 @@ def bench_shipped(rows: int, repeat: int) -> list[dict]:
     m = load_shipped_model()
     D = m.domain
     X = D.points * D.scale + D.mean
+    # the round trip through the standardised points leaves ~1e-19 below an empty class: clip, as the
+    # training rows were (the input check refuses a negative fraction)
+    frac = [i for i, f in enumerate(m.features) if f.startswith("frac_psi")]
+    X[:, frac] = np.maximum(X[:, frac], 0.0)
     out = []
     for name, M in (("training rows", _rows_like(X, rows)), ("mixtures", _mixtures(X, rows))):
         r: dict = {"rows": name, "n": rows}

@@ -309,3 +309,23 @@ def test_the_shipped_model_predicts_a_sample_without_sklearn_or_pandas():
     assert r.returncode == 0, r.stderr
     res = json.loads(r.stdout.strip().splitlines()[-1])
     assert 0 < res["p"] < 1 and res["heavy"] == []
+
+
+def test_no_mass_fraction_input_is_standardised_by_a_near_zero_spread():
+    """Design-v2 leaves the mass finer than D50/10 at 0–0.08 % (spread 6e-5): standardised by that, a
+    natural sample with 5–9 % of such fines lay 1000+ units away and its widened interval became 0–1.
+    Every mass-fraction input's unit is floored at 1 % of the mass; the sieve samples stay outside (they
+    are) at a distance that still says how far."""
+    from gravelbed.learn.features import MASS_FRACTION_FEATURES
+    from gravelbed.learn.sample_model import FRACTION_SLACK
+
+    m = load_shipped_model()
+    scale = dict(zip(m.features, m.domain.scale, strict=True))
+    assert all(scale[f] >= FRACTION_SLACK for f in m.features if f in MASS_FRACTION_FEATURES)
+    from gravelbed.io.samples import read_samples
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        recs = sample_results(read_samples(SIEVES))
+    dist = [r["summary"]["surrogate"]["domain_distance"] for r in recs]
+    assert all(m.domain.threshold < d < 50 * m.domain.threshold for d in dist), dist

@@ -34,6 +34,7 @@ __all__ = [
     "FACTORS",
     "FEATURE_SETS",
     "FRICTION_RANGE",
+    "MASS_FRACTION_FEATURES",
     "PROTOCOLS",
     "PSI_FRACTION_FEATURES",
     "feature_row",
@@ -70,6 +71,11 @@ def _identifier(column: str) -> str:
 #: model-input names of the ½-φ fractions (the descriptor columns of
 #: :func:`~gravelbed.grains.descriptors.psi_fraction_names` with '-' → 'm' and '.' → 'p': identifiers)
 PSI_FRACTION_FEATURES = [_identifier(c) for c in psi_fraction_names()]
+
+#: the inputs that are mass fractions (–): their range test passes a small slack and their unit in the
+#: applicability domain's distance is floored (:mod:`gravelbed.learn.sample_model`), because the campaign
+#: leaves some of them nearly constant (fines finer than D50/10 spread by 6e-5 in design-v2)
+MASS_FRACTION_FEATURES = PSI_FRACTION_FEATURES + ["fines_lt_d50_10"]
 
 #: named input sets of the sample-level surrogate (order = column order of the model)
 FEATURE_SETS: dict[str, list[str]] = {

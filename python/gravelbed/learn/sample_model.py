@@ -31,15 +31,16 @@ from typing import Any
 import numpy as np
 
 from .domain import ApplicabilityDomain
-from .features import FEATURE_SETS
+from .features import FEATURE_SETS, MASS_FRACTION_FEATURES
 
 __all__ = ["SamplePorosityRegressor", "conformal_multiplier", "grouped_folds"]
 
 #: at least this many GSDs per fold of a grouped split
 _MIN_GROUPS = 2
-#: mass fraction by which a class fraction may pass its training range before the range test flags it
+#: mass fraction by which a mass-fraction input (:data:`~gravelbed.learn.features.MASS_FRACTION_FEATURES`)
+#: may pass its training range before the range test flags it
 FRACTION_SLACK = 0.01
-#: (also the smallest standardisation unit of a class fraction in the domain's distance test)
+#: (also the smallest standardisation unit of a mass-fraction input in the domain's distance test)
 
 
 def grouped_folds(groups: np.ndarray, n_splits: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -176,7 +177,7 @@ class SamplePorosityRegressor:
         fit, xm, xs, ym, ys = self._fit_core(X, y, self.random_state)
         self.fitted_ = fit
         self.x_mean_, self.x_scale_, self.y_mean_, self.y_scale_ = xm, xs, ym, ys
-        slack = np.array([FRACTION_SLACK if f.startswith("frac_psi") else 0.0 for f in self.features])
+        slack = np.array([FRACTION_SLACK if f in MASS_FRACTION_FEATURES else 0.0 for f in self.features])
         self.domain_ = ApplicabilityDomain.fit(X, groups, slack=slack, min_scale=slack)
         self.train_min_, self.train_max_ = X.min(axis=0), X.max(axis=0)
         self.n_rows_, self.n_groups_ = len(X), int(len(np.unique(groups)))
