@@ -27,6 +27,10 @@ def _queries(model, kind: str, n: int = 4000, seed: int = 0) -> np.ndarray:
     jittered training rows, random Dirichlet GSDs (mostly far outside)."""
     D = model.domain
     X = D.points * D.scale + D.mean
+    # the round trip through the standardised points leaves ~1e-19 below an empty class: clip, as the
+    # training rows were (the input check refuses a negative fraction)
+    frac = [k for k, f in enumerate(model.features) if f.startswith("frac_psi")]
+    X[:, frac] = np.maximum(X[:, frac], 0.0)
     rs = np.random.default_rng(seed)
     i, j = rs.integers(0, len(X), n), rs.integers(0, len(X), n)
     if kind == "train":
