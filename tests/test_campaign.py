@@ -449,3 +449,19 @@ def test_a_second_campaign_into_the_same_folder_is_refused_while_the_first_runs(
     finally:
         holder.kill()
         holder.wait()
+
+
+def test_overlap_limit_is_opt_in_and_the_shipped_designs_keep_theirs(tmp_path):
+    """A design without ``max_overlap_fraction`` packs under the engine's default safety test (no overlap
+    limit: docs/campaign.md, "Why three design-v2 packings failed"); design-v1 and v2 keep their 1.0, which
+    is in every stored packing's fingerprint."""
+    from gravelbed.workflows.campaign import plan_campaign
+
+    tasks, _ = plan_campaign(_design(tmp_path), tmp_path / "small")
+    assert {t.scenario["simulation"]["max_overlap_fraction"] for t in tasks} == {None}
+    for v in ("design-v1.toml", "design-v2.toml"):
+        loaded = load_design(ROOT / "python" / "gravelbed" / "data" / "campaign" / v)
+        assert loaded.design.reference.max_overlap_fraction == 1.0
+    edited = SMALL.replace("[budget]", "[reference]\nmax_overlap_fraction = 1.0\n[budget]")
+    tasks1, _ = plan_campaign(_design(tmp_path, edited, "e.toml"), tmp_path / "e")
+    assert {t.scenario["simulation"]["max_overlap_fraction"] for t in tasks1} == {1.0}

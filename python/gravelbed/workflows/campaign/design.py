@@ -88,8 +88,16 @@ class Reference(_Model):
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] = 0.45
     restitution: Annotated[float, Field(gt=0, le=1.0)] = 0.4
     rayleigh_fraction: Annotated[float, Field(gt=0, le=0.2)] = 0.15
-    max_overlap_fraction: Annotated[float, Field(gt=0, le=2.0)] = 1.0
-    """blow-up threshold (fraction of the smaller radius); soft fines under gravel reach ~1 (scenario.py)"""
+    max_overlap_fraction: Annotated[float | None, Field(gt=0, le=2.0)] = None
+    """opt-in blow-up threshold on the overlap (fraction of the smaller radius); ``None`` (the default): the
+    engine's own safety test, which judges how fast a contact closes per step, not how deep it is. design-v1
+    and design-v2 opt in at 1.0 (and keep it: it is part of every packing's fingerprint). That limit aborted
+    three of their packings at d/D ≈ 0.12 where a coarse grain falling at ~1.5 m/s lands on a fine resting
+    on another grain: the Hertz impact overlap (15 m v² / (16 E* √R*))^(2/5) is 1.9 r_fine there on a rigid
+    support, 1.4 r_fine with the fine's lower contact as stiff as its upper one (docs/campaign.md), so the
+    fine is briefly swallowed and pushed out again; resumed without the limit, bimodal-0078-s0 passes the
+    event (peak 1.03 r_fine, the fine free again 600 steps later) — the contact law at this soft E, not a
+    numerical failure (docs/campaign.md)."""
 
 
 class Budget(_Model):
