@@ -40,3 +40,23 @@ def test_every_skill_scheme_holds_whole_gsds_out(tmp_path, scheme):
         ((_name, tr, te),) = fl
         ff = data.table["param_fines_fraction"].to_numpy()
         assert np.nanmin(ff[te]) > np.nanmax(ff[tr][np.isfinite(ff[tr])])
+
+
+def test_a_named_family_is_held_out_with_its_kind(tmp_path):
+    """design-v3's ``bimodal_corner`` densifies the bimodal family: leaving the bimodal mixtures out must
+    leave its rows out too (else the "new family" score would train on bimodal mixtures)."""
+    import pandas as pd
+
+    from gravelbed.io.tables import write_parquet
+
+    write_campaign(tmp_path / "c.parquet")
+    t = pd.read_parquet(tmp_path / "c.parquet")
+    bim = np.flatnonzero(t["kind"].to_numpy() == "bimodal")
+    named = bim[: len(bim) // 2]
+    t.loc[named, "family"] = "bimodal_corner"
+    t.loc[named, "point_id"] = "corner-" + t.loc[named, "point_id"]
+    write_parquet(t, tmp_path / "n.parquet", meta={"kind": "campaign", "design_sha256": "synthetic"})
+    data = load_campaign(tmp_path / "n.parquet")
+    assert "bimodal_corner" not in set(data.family)
+    ((_name, tr, te),) = [f for f in folds(data, "family") if f[0] == "without bimodal"]
+    assert set(named) <= set(te) and not set(bim) & set(tr)

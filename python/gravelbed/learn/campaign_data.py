@@ -38,7 +38,8 @@ def shipped_path(name: str) -> Path:
 @dataclass(frozen=True)
 class CampaignData:
     """The usable packings of a campaign table: ``table`` (ok rows), porosity ``y``, GSD ``groups``,
-    ``family`` per row, the file's ``source`` path, ``sha256`` and Parquet metadata ``meta``."""
+    ``family`` per row (the kind of its design family), the file's ``source`` path, ``sha256`` and Parquet
+    metadata ``meta``."""
 
     table: Any
     y: np.ndarray
@@ -90,5 +91,8 @@ def load_campaign(path: str | Path | None = None) -> CampaignData:
     from ..io.hashing import file_sha256
 
     h = file_sha256(p)
-    return CampaignData(ok, y, ok["point_id"].astype(str).to_numpy(), ok["family"].astype(str).to_numpy(),
+    # the GSD family of a row is its design family's kind: a named family that densifies a corner of
+    # another (design-v3's bimodal_corner) is scored with it
+    fam = ok["kind"] if "kind" in ok else ok["family"]
+    return CampaignData(ok, y, ok["point_id"].astype(str).to_numpy(), fam.astype(str).to_numpy(),
                         str(p), h, meta)  # fmt: skip

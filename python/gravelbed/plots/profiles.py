@@ -272,7 +272,8 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     by size ratio d/D), and predicted (``held`` held out) against DEM porosity with interval, per family."""
     fig, axs = plt.subplots(1, 3, figsize=(13.5, 4.4))
     ok = table
-    ln = ok[ok["family"] == "lognormal"]
+    kind = (ok["kind"] if "kind" in ok else ok["family"]).astype(str)  # a named family counts with its kind
+    ln = ok[kind == "lognormal"]
     for prot, mk in (("poured", "o"), ("vibrated", "s")):
         s = ln[ln["protocol"] == prot]
         axs[0].plot(s["sigma_g"], s["porosity"], mk, ms=4, alpha=0.7, label=prot)
@@ -281,7 +282,7 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     axs[0].set_title("log-normal beds")
     axs[0].grid(alpha=0.3)
     axs[0].legend()
-    bi = ok[ok["family"] == "bimodal"]
+    bi = ok[kind == "bimodal"]
     if len(bi):
         sc = axs[1].scatter(bi["param_fines_fraction"], bi["porosity"], c=bi["param_size_ratio"], s=16,
                             cmap="viridis")  # fmt: skip
@@ -294,7 +295,7 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     y = ok["porosity"].to_numpy(dtype=float)[rows]
     p = np.asarray(held_out["pred"], float)
     lo, hi = np.asarray(held_out["lower"], float), np.asarray(held_out["upper"], float)
-    fam = ok["family"].astype(str).to_numpy()[rows]
+    fam = kind.to_numpy()[rows]
     for i, f in enumerate(sorted(set(fam))):
         m = fam == f
         axs[2].errorbar(y[m], p[m], yerr=[p[m] - lo[m], hi[m] - p[m]], fmt="o", ms=3, lw=0.5, alpha=0.6,
