@@ -28,10 +28,22 @@ fn plane_distance(p: &Plane, x: [f64; 3]) -> f64 {
 /// [`WallShape::contact`] of that plane returns Some (the same operations). A cheap pre-test
 /// that lets the engine skip the wall loop of a particle that touches no wall.
 #[inline(always)]
+///
+/// Planes are tested four at a time with the four bits formed by hand: written as one loop
+/// over the planes, LLVM vectorised it into ~60 byte-shuffling instructions per four planes
+/// (the pre-test cost ~160 instructions per grain near a wall, 7 % of a dense binary step).
 pub fn planes_touching(planes: &[Plane], x: [f64; 3], r: f64) -> u8 {
     let mut bits = 0u8;
-    for (w, p) in planes.iter().enumerate() {
-        bits |= u8::from(r - plane_distance(p, x) > 0.0) << w;
+    let mut w = 0u32;
+    let mut quads = planes.chunks_exact(4);
+    for c in &mut quads {
+        let t: [bool; 4] = std::array::from_fn(|l| r - plane_distance(&c[l], x) > 0.0);
+        let four = u8::from(t[0]) | u8::from(t[1]) << 1 | u8::from(t[2]) << 2 | u8::from(t[3]) << 3;
+        bits |= four.wrapping_shl(w);
+        w += 4;
+    }
+    for (k, p) in quads.remainder().iter().enumerate() {
+        bits |= u8::from(r - plane_distance(p, x) > 0.0).wrapping_shl(w + k as u32);
     }
     bits
 }
