@@ -6,15 +6,19 @@ use super::pair_pass::PairForce;
 use super::{sub, Simulation, DEFAULT_SKIN_FRACTION};
 use crate::config::RollingModel;
 use crate::contact::ContactHistory;
-use crate::integrate::PAR_MIN_LEN;
 use rayon::prelude::*;
 
 /// Sort particles spatially (Morton order) every this many neighbour-list rebuilds.
 pub(super) const SORT_EVERY: u64 = 20;
 /// Smallest system that is sorted (smaller ones fit in cache anyway).
 const SORT_MIN_PARTICLES: usize = 512;
-/// Minimum pairs per rayon task (history transfer).
-const PAIR_MIN_LEN: usize = 2048;
+/// Minimum pairs per rayon task (history transfer): 512 (was 2048) lets a
+/// 1000-grain bed (~2700 pairs, ~60 instructions per pair for the transfer) use both threads;
+/// the transfer ran on one thread there (1.6 % of a uniform-pour window's instructions).
+const PAIR_MIN_LEN: usize = 512;
+/// Minimum particles per rayon task of the wall gaps (~135 instructions per grain for a box):
+/// 256 gives a 1000-grain bed 4 tasks (with the engine's 1024 per task it was one).
+const GAP_MIN_LEN: usize = 256;
 
 impl Simulation {
     /// Owner index and reverse (by partner) index of the current pair list.
@@ -232,7 +236,7 @@ impl Simulation {
                 .x_build
                 .par_iter()
                 .zip(self.s.particles.radius.par_iter())
-                .with_min_len(PAR_MIN_LEN)
+                .with_min_len(GAP_MIN_LEN)
                 .map(|(&xb, &r)| walls.min_inside_distance(sub(xb, ob)) - r),
         );
         self.s.needs_rebuild = false;
