@@ -408,9 +408,11 @@ def test_the_old_load_snapshot_keeps_its_scenario_argument(tmp_path):
         load_snapshot(tmp_path / "missing.h5")
 
 
-def _module_level_imports() -> dict[str, set[str]]:
+def _module_level_imports(every: bool = False) -> dict[str, set[str]]:
     """The package's import graph at import time: module -> the gravelbed modules its body imports (imports
-    inside functions and under ``if TYPE_CHECKING`` are not run at import, so they are left out)."""
+    inside functions and under ``if TYPE_CHECKING`` are not run at import, so they are left out). With
+    ``every``, all the imports a module's text names, those inside functions and under ``TYPE_CHECKING``
+    included: the graph of which module depends on which, whenever it is loaded."""
     import ast
 
     src = ROOT / "python"
@@ -425,8 +427,8 @@ def _module_level_imports() -> dict[str, set[str]]:
     for mod, (f, is_pkg) in files.items():
         out: set[str] = set()
         tree = ast.parse(f.read_text(encoding="utf-8"))
-        body = []
-        for node in tree.body:  # top level only, `try:`/`if` bodies included but not TYPE_CHECKING ones
+        body = list(ast.walk(tree)) if every else []
+        for node in [] if every else tree.body:  # top level, `try:`/`if` bodies but not TYPE_CHECKING ones
             if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
                 continue
             body.extend(ast.walk(node) if isinstance(node, ast.If | ast.Try) else [node])
@@ -443,26 +445,45 @@ def _module_level_imports() -> dict[str, set[str]]:
     return graph
 
 
-def test_the_import_graph_has_no_cycle():
-    """No circle among the package's modules at import time (the architecture review, section 4: the layout
-    was checked for them); a cycle is reported with its members."""
-    graph = _module_level_imports()
-    assert {"gravelbed.analysis.sections", "gravelbed.io.tables", "gravelbed.snapshot"} <= set(graph)
-    assert "gravelbed.io.tables" in graph["gravelbed.analysis.sections"]  # the graph does see imports
+def _first_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One cycle of ``graph`` (its members, the first repeated at the end), or None."""
     state: dict[str, int] = {}
 
-    def visit(m: str, path: list[str]) -> None:
+    def visit(m: str, path: list[str]) -> list[str] | None:
         state[m] = 1
         for n in sorted(graph[m]):
             if state.get(n) == 1:
-                raise AssertionError("import cycle: " + " -> ".join([*path[path.index(n) :], n]))
-            if n not in state:
-                visit(n, [*path, n])
+                return [*path[path.index(n) :], n]
+            if n not in state and (found := visit(n, [*path, n])):
+                return found
         state[m] = 2
+        return None
 
     for m in sorted(graph):
-        if m not in state:
-            visit(m, [m])
+        if m not in state and (found := visit(m, [m])):
+            return found
+    return None
+
+
+def test_the_cycle_check_sees_a_cycle():
+    assert _first_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": set()}) == ["a", "b", "c", "a"]
+    assert _first_cycle({"a": {"b"}, "b": set()}) is None
+
+
+@pytest.mark.parametrize("every", [False, True], ids=["at-import", "every-import"])
+def test_the_import_graph_has_no_cycle(every):
+    """No circle among the package's modules (the architecture review, section 4: the layout was checked
+    for them), neither at import time nor counting every import a module names (inside functions and under
+    ``TYPE_CHECKING`` too: a type-only circle still ties two modules into one); a cycle is reported with
+    its members."""
+    graph = _module_level_imports(every)
+    assert {"gravelbed.analysis.sections", "gravelbed.io.tables", "gravelbed.snapshot"} <= set(graph)
+    assert "gravelbed.io.tables" in graph["gravelbed.analysis.sections"]  # the graph does see imports
+    if every:  # ... and, here, the imports inside functions and under TYPE_CHECKING
+        assert "gravelbed.analysis.slabs" in graph["gravelbed.workflows.reproduce"]
+        assert "gravelbed.workflows.stages" in graph["gravelbed.workflows.reproduce_tables"]
+    cycle = _first_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
 
 
 def test_domain_modules_import_in_any_order_without_the_cli():

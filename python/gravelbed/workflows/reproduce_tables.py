@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .reproduce import ReproduceSettings
+    from .reproduce_settings import ReproduceSettings
     from .stages import StageResult
 
 __all__ = ["PAPER", "PAPER_TABLES", "NEAREST_PLANE", "tables_text", "baseline_rows", "baselines_md"]
@@ -64,8 +64,8 @@ def _table_md(title: str, numbers: list[int], scores: dict[int, dict], meta: dic
 
 
 def baseline_rows(datasets_dir: Path, fnn: dict[int, StageResult]) -> list[dict[str, Any]]:
-    """The empirical predictors and packing models of ``gravelbed.baselines`` on each dataset's test planes,
-    beside the saved FNN."""
+    """The empirical predictors and packing models of ``gravelbed.learn.baselines`` on each dataset's test
+    planes, beside the saved FNN."""
     from ..learn.baselines import compare
 
     rows = []

@@ -1,9 +1,9 @@
 """What the LIGGGHTS and LAMMPS backends share, one module per job: the errors (:mod:`.errors`),
 finding and launching the binaries under MPI (:mod:`.launch`), reading their logs (:mod:`.logs`), the
 contact-constant translation (:mod:`.contact`), the simulation box (:mod:`.box`), the starting state
-(:mod:`.start`), the script parts both write alike (:mod:`.script`), the run in one piece
-(:mod:`.driver`), segmented runs (:mod:`.segments`), bed metrics (:mod:`.metrics`) and the head-on
-impact check (:mod:`.calibration`, which takes the backend by the :class:`~.backend.PeerBackend`
+(:mod:`.state` the data, :mod:`.start` the placing), the script parts both write alike (:mod:`.script`),
+the run in one piece (:mod:`.driver`), segmented runs (:mod:`.segments`), bed metrics (:mod:`.metrics`) and
+the head-on impact check (:mod:`.calibration`, which takes the backend by the :class:`~.backend.PeerBackend`
 contract).
 
 The peers get the *same starting state* as any other engine: gravelbed places the grains of the leading

@@ -3,12 +3,9 @@ wrapped into the period (and their images across it), and the padded domain boun
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-if TYPE_CHECKING:
-    from .start import InitialState
+from .state import InitialState
 
 __all__ = ["periodic_axes", "boundary_line", "wrap_periodic", "periodic_images", "domain_bounds"]
 

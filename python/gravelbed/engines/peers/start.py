@@ -1,13 +1,13 @@
 """The starting state of a peer run: the grains of the scenario's leading insert stages, placed by
 gravelbed (the native engine's insertion, else a pure-Python random sequential insertion) and written as
-a LAMMPS/LIGGGHTS data file for ``read_data``."""
+a LAMMPS/LIGGGHTS data file for ``read_data``. :class:`InitialState` itself lives in :mod:`.state`
+(imported by :mod:`.box` too) and is re-exported here."""
 
 from __future__ import annotations
 
 import math
 import os
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +15,7 @@ import numpy as np
 from ...io.atomic import atomic_write_text
 from .box import wrap_periodic
 from .errors import NoRoomRefused
+from .state import InitialState
 
 __all__ = [
     "InitialState",
@@ -25,20 +26,6 @@ __all__ = [
     "write_starting_data",
     "write_data_file",
 ]
-
-
-@dataclass
-class InitialState:
-    positions: np.ndarray  # (n, 3)
-    radii: np.ndarray  # (n,)
-    materials: np.ndarray  # (n,) uint32, 0-based
-    velocities: np.ndarray  # (n, 3)
-    n_leading_inserts: int  # stages consumed (the leading insert stages)
-    method: str = "gravelbed random sequential insertion (Python), each stage's grains largest first"
-
-    @property
-    def n(self) -> int:
-        return int(self.radii.shape[0])
 
 
 def _region_for(st, container, bed_top: float):
