@@ -22,6 +22,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -316,13 +317,43 @@ def run_campaign(
         unknown = sorted(set(families) - set(known))
         if unknown or not families:
             raise ValueError(f"families = {list(families)}: must be names of the design's families {known}")
+    how = _RunSettings(
+        jobs=jobs,
+        scheduler=scheduler,
+        executor=executor,
+        retry_failed=retry_failed,
+        order=order,
+        collect_only=collect_only,
+        families=None if families is None else tuple(families),
+    )
     with output_lock(out):
-        return _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log,
-                           order, collect_only, families)  # fmt: skip
+        return _run_locked(loaded, out, tasks, points, how, progress, log)
 
 
-def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_failed, progress, log, order,
-                collect_only, families) -> CampaignResult:  # fmt: skip
+@dataclass(frozen=True)
+class _RunSettings:
+    """How :func:`run_campaign` runs the packings it planned, checked there (see its parameters)."""
+
+    jobs: int
+    scheduler: Any  # str (tcp://HOST:PORT) or a dask.distributed.Client, or None
+    executor: str
+    retry_failed: bool
+    order: str
+    collect_only: bool
+    families: tuple[str, ...] | None
+
+
+def _run_locked(
+    loaded: LoadedDesign,
+    out: Path,
+    tasks: list[PackingTask],
+    points: pd.DataFrame,
+    how: _RunSettings,
+    progress: Callable[[CampaignStatus], None] | None,
+    log: Callable[[str], None],
+) -> CampaignResult:
+    """:func:`run_campaign` once it holds the lock of ``out``: the packings of ``tasks`` (one per
+    fingerprint) run as ``how`` says, then the tables, written even when the run stops early."""
     _prepare_outdir(loaded, out, points)
     n_in = int(points["in_budget"].sum())
     log(
@@ -332,7 +363,7 @@ def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_fai
     # one run per fingerprint (identical scenarios share their folder and result)
     unique: dict[str, PackingTask] = {}
     for t in tasks:
-        if families is None or t.point["family"] in families:
+        if how.families is None or t.point["family"] in how.families:
             unique.setdefault(t.fingerprint, t)
     status = CampaignStatus(total=len(unique))
     t_start = time.monotonic()
@@ -356,25 +387,25 @@ def _run_locked(loaded, out, tasks, points, jobs, scheduler, executor, retry_fai
         notify(status)
 
     todo = list(unique.values())
-    if order == "cheapest":
+    if how.order == "cheapest":
         todo.sort(key=lambda t: t.n_estimated)  # stable: ties keep the design order
     try:
-        if collect_only:  # no DEM: the budget verdict (decided before any DEM) and the stored results
+        if how.collect_only:  # no DEM: the budget verdict (decided before any DEM) and the stored results
             budget = loaded.design.budget.max_grains
             for t in todo:
                 if t.n_estimated > budget:
                     record(run_packing(t))
                 elif (row := result_from_store(t) or read_result(t.folder)) is not None:
                     record(row | {"skipped": True})
-        elif executor == "inline":
+        elif how.executor == "inline":
             for t in todo:
                 status.running = 1
-                record(run_packing(t, retry_failed))
+                record(run_packing(t, how.retry_failed))
             status.running = 0
-        elif executor == "local":
-            _run_local(todo, jobs, retry_failed, status, record, notify)
+        elif how.executor == "local":
+            _run_local(todo, how.jobs, how.retry_failed, status, record, notify)
         else:
-            _run_dask(todo, scheduler, retry_failed, status, record, notify)
+            _run_dask(todo, how.scheduler, how.retry_failed, status, record, notify)
     finally:
         status.running = 0
         table, profiles = collect_tables(loaded, out, tasks, points)
