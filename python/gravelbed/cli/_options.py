@@ -14,8 +14,8 @@ import typer
 
 
 class Layout(StrEnum):
-    """File layouts of ``gravelbed porosity --layout``: gravelbed.samples.LAYOUTS (not imported here: numpy;
-    tests/test_layering.py keeps the two equal)."""
+    """File layouts of ``gravelbed porosity --layout``: gravelbed.io.samples.LAYOUTS (not imported here:
+    numpy; tests/test_layering.py keeps the two equal)."""
 
     auto = "auto"
     sieve = "sieve"
@@ -52,8 +52,9 @@ PROTOCOL_HELP = (
 
 
 def model_argument(model: Path | None, no_model: bool) -> Any:
-    """The ``model`` argument of gravelbed.porosity for ``--model`` / ``--no-model``: the user's file,
-    None (formulas only) or "shipped" (gravelbed.porosity.SHIPPED, the default)."""
+    """The ``model`` argument of gravelbed.workflows.sample_porosity for ``--model`` / ``--no-model``: the
+    user's file, None (formulas only) or "shipped" (gravelbed.workflows.sample_porosity.SHIPPED, the
+    default)."""
     if model is not None and no_model:
         raise ValueError("--model and --no-model: give one of them (--no-model: the formulas only)")
     if no_model:

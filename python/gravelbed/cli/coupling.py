@@ -10,7 +10,7 @@ from rich.table import Table
 from ._app import app, guard, out_console
 from ._options import Friction, Protocol
 
-#: the names ``--porosity-from`` takes: gravelbed.model_inputs.SURROGATE_METHOD (the default, the shipped
+#: the names ``--porosity-from`` takes: gravelbed.coupling.layers.SURROGATE_METHOD (the default, the shipped
 #: sample-level surrogate) and PREDICTOR_METHODS (not imported here: numpy; tests/test_layering.py keeps the
 #: copies equal)
 SURROGATE_METHOD = "surrogate"

@@ -15,8 +15,8 @@ from .pack import porosity_with_margins, settle_lines
 class ExportFormat(StrEnum):
     lammps_dump = "lammps-dump"  # snapshot -> LAMMPS/LIGGGHTS dump
     vtk = "vtk"  # snapshot -> VTK (ParaView)
-    fortran = "fortran"  # surrogate model JSON -> Fortran 2008 module (gravelbed.codegen)
-    c = "c"  # surrogate model JSON -> C99 header + source (gravelbed.codegen)
+    fortran = "fortran"  # surrogate model JSON -> Fortran 2008 module (gravelbed.coupling.codegen)
+    c = "c"  # surrogate model JSON -> C99 header + source (gravelbed.coupling.codegen)
 
 
 @app.command()

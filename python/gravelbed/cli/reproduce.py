@@ -10,7 +10,7 @@ from rich.markup import escape
 
 from ._app import app, err_console, fail, guard
 
-# the stage lines of gravelbed.reproduce, styled by their first character
+# the stage lines of gravelbed.workflows.reproduce, styled by their first character
 _STYLES = {"·": "dim", "▶": "bold", "✓": "green"}
 
 

@@ -355,7 +355,7 @@ def _sample_model_porosity(
 ) -> LayerPorosity:
     """Porosity per layer by a sample-level model: each layer's grain size distribution → its scale-free
     descriptors (+ friction, protocol), the interval at the model's level and the training-domain test
-    (gravelbed.porosity.surrogate_rows, the rows ``gravelbed porosity`` writes)."""
+    (gravelbed.workflows.sample_surrogate.surrogate_rows, the rows ``gravelbed porosity`` writes)."""
     from ..learn.inputs import check_factors
     from ..workflows.sample_porosity import surrogate_rows
 

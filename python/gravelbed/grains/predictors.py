@@ -10,7 +10,7 @@ of ``INPUT_STATISTICS``, with the units: D50 in **mm** for Komura, Carling & Rea
 ``predict_empirical`` evaluates one from such statistics, ``empirical_statistics`` computes them
 from class fractions and ``sample_statistics`` from a ``gravelbed.grains.sample.GrainSizeSample``.
 
-Grain-size statistics from class fractions (used by ``gravelbed.baselines``):
+Grain-size statistics from class fractions (used by ``gravelbed.learn.baselines``):
 a class j spans [lo_j, hi_j) between consecutive class edges; the open-ended first and last classes
 are bounded at ``lower_mm`` (default 0.0625 mm, the silt/sand limit) and ``upper_mm`` (default
 64 mm, the gravel/cobble limit). The representative diameter of a class is the geometric mean
@@ -282,7 +282,7 @@ variable name ``cumulative_5mm`` (sediment-analyst ``__porosity_frings``). 0.5 m
 ``cumulative_df.at[9, ...]``, which in the authors' own sieve template (``assets/template-sample-file.xlsx``
 read by ``extract_df`` from sheet row 9 on: 250, 125, 63, 31.5, 16, 8, 4, 2, 1, 0.5, ... mm) is the
 0.5 mm sieve — the template has no 5 mm sieve, so the name reads as "0.5 mm" without its "0.".
-``gravelbed porosity`` shows both, flagged as ambiguous; ``gravelbed.baselines`` and ``model-input`` use
+``gravelbed porosity`` shows both, flagged as ambiguous; ``gravelbed.learn.baselines`` and ``model-input`` use
 the first (``PREDICTOR_INPUTS["frings"]["parameters"]``)."""
 
 
@@ -293,7 +293,7 @@ def frings(sigma_phi, p, warn: bool = False) -> np.ndarray:
     than a reference size. **The reference size of p is ambiguous**: the only public implementation
     (beatriznegreiros/sediment-analyst, ``__porosity_frings``) names it ``cumulative_5mm`` but reads the
     row of the 0.5 mm sieve of its own template (:data:`FRINGS_P_READINGS_MM`); ``gravelbed porosity``
-    shows both readings, ``gravelbed.baselines`` uses 5 mm (``frings_p_mm``).
+    shows both readings, ``gravelbed.learn.baselines`` uses 5 mm (``frings_p_mm``).
     Frings, R.M., Schüttrumpf, H. & Vollmer, S. (2011) Verification of porosity predictors for
     fluvial sand-gravel deposits. Water Resour. Res. 47, W07525, doi:10.1029/2010WR009690.
     Derived for Rhine sand–gravel deposits; flagged outside σφ ∈ [0.5, 3.5] (a working range).
@@ -314,7 +314,7 @@ EMPIRICAL_PREDICTORS = {
 
 
 # --------------------------------------------------------------------------------------------
-# what each empirical predictor takes (machine-readable; gravelbed.baselines and
+# what each empirical predictor takes (machine-readable; gravelbed.learn.baselines and
 # `gravelbed porosity` convert a sample to exactly these statistics)
 # --------------------------------------------------------------------------------------------
 

@@ -765,7 +765,7 @@ class GrainSizeSample:
 
     def class_fractions(self, inner_edges_mm) -> np.ndarray:
         """Mass fractions in the len(inner_edges)+1 classes d < e1, e1 ≤ d < e2, …, d ≥ ek (open ends),
-        the way the surrogate's datasets classify (``gravelbed.datasets``)."""
+        the way the surrogate's datasets classify (``gravelbed.learn.datasets``)."""
         e = _as_1d(inner_edges_mm, "inner_edges_mm")
         _check_increasing(e, "inner_edges_mm")
         F = np.atleast_1d(self.fraction_finer(e))

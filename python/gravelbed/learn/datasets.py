@@ -393,7 +393,9 @@ def load_dataset(path) -> tuple[pd.DataFrame, dict]:
         raise FileNotFoundError(f"dataset: {path} does not exist")
     df, meta = read_parquet(path)
     if not meta:
-        raise ValueError(f"dataset: {path} has no 'gravelbed' metadata (not written by gravelbed.datasets)")
+        raise ValueError(
+            f"dataset: {path} has no 'gravelbed' metadata (not written by gravelbed.learn.datasets)"
+        )
     return df, meta
 
 

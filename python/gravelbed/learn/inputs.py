@@ -189,7 +189,7 @@ def sample_model_inputs(
 ) -> dict[str, np.ndarray] | Any:
     """The inputs of a sample-level model (``kind: "sample"``) as columns {feature: (n,) array}.
 
-    ``X``: a :class:`~gravelbed.grainsize.GrainSizeSample` or a sequence of them (any absolute size: the
+    ``X``: a :class:`~gravelbed.grains.sample.GrainSizeSample` or a sequence of them (any absolute size: the
     scale-free descriptors of :func:`gravelbed.learn.features.features_from_sample` are computed), or a
     mapping / DataFrame of features; a mapping without ``friction`` or ``vibrated`` gets them from
     ``friction`` / ``protocol`` (:func:`check_factors`: defaults 0.35 and poured). An array is returned

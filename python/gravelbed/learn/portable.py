@@ -546,7 +546,7 @@ def predict_porosity(
     for the shipped sample-level model (:func:`load_shipped_model`).
 
     ``X`` for a **sample-level** model (``model.kind == "sample"``, the shipped default): a
-    :class:`~gravelbed.grainsize.GrainSizeSample` (or a list of them; any absolute size), or a mapping /
+    :class:`~gravelbed.grains.sample.GrainSizeSample` (or a list of them; any absolute size), or a mapping /
     DataFrame of its features (:func:`gravelbed.learn.features.features_from_sample` gives them all);
     ``friction`` (default 0.35) and ``protocol`` ("poured" | "vibrated") fill the packing factors a
     mapping lacks (:func:`sample_model_inputs`). With ``interval=True`` the interval is widened outside the

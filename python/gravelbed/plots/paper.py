@@ -118,8 +118,8 @@ def fnn_figure(
 
 def infiltration_profiles_figure(results: dict[str, InfiltrationProfile], path: str | os.PathLike) -> None:
     """Fine fraction and porosity vs depth below the gravel surface (mm) of one or more beds (label ->
-    :class:`gravelbed.infiltration.InfiltrationProfile`), with each bed's verdict in the legend and its top
-    and bottom gravel layers dotted; .png/.pdf/.svg by suffix, written atomically at 130 dpi."""
+    :class:`gravelbed.analysis.infiltration.InfiltrationProfile`), with each bed's verdict in the legend and
+    its top and bottom gravel layers dotted; .png/.pdf/.svg by suffix, written atomically at 130 dpi."""
     fig, ax = plt.subplots(1, 2, figsize=(7.2, 4.4), sharey=True)
     for label, res in results.items():
         p = res.profile

@@ -304,7 +304,8 @@ def build_report(
     samples, results: list[dict[str, Any]], settings: dict[str, Any] | None = None, title: str = "", log=None
 ) -> str:
     """The HTML page (a str) for ``samples`` and their ``results``
-    (:func:`gravelbed.porosity.sample_results`). ``log(msg)`` is told of each sample drawn."""
+    (:func:`gravelbed.workflows.sample_porosity.sample_results`). ``log(msg)`` is told of each sample
+    drawn."""
     from .._version import __version__
 
     settings = settings or {}

@@ -262,7 +262,7 @@ def summarise(predictions: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-#: fraction names of the paper's two data classifications (the dataset contract, gravelbed.datasets)
+#: fraction names of the paper's two data classifications (the dataset contract, gravelbed.learn.datasets)
 def parse_percentiles(text: str) -> dict[float, float]:
     """``"D10=1.2,D50=6,D90=20"`` → {10: 1.2, 50: 6.0, 90: 20.0} (p % finer: size in mm), the input of
     :meth:`GrainSizeSample.from_percentiles` (``gravelbed predict --percentiles``). A malformed item is a

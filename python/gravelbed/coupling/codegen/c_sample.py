@@ -42,7 +42,7 @@ def _c_prototypes() -> list[str]:
 
 def sample_c_sources(model: PortableModel, header_name: str, src_path: Path | None = None) -> tuple[str, str]:
     """(header, source) of the C99 implementation for a sample-level model (``header_name`` checked by
-    the caller, :func:`gravelbed.codegen.c_sources`)."""
+    the caller, :func:`gravelbed.coupling.codegen.c_sources`)."""
     s = sample_export_spec(model, src_path)
     p, H, K, npts = len(s.features), s.n_hidden_total, s.n_members, s.n_points
     nd = len(SAMPLE_DESCRIPTORS)

@@ -1,8 +1,8 @@
 """Fortran 2008 and C99 source for a *sample-level* surrogate (issue 12, "v2"; ``kind: "sample"``).
 
-A per-plane model reads class fractions in its own classes (:mod:`gravelbed.codegen`); a sample-level model
-reads scale-free descriptors of the whole grain size distribution (:mod:`gravelbed.learn.features`). So the
-generated module takes the sediment classes of the host model as they are — ``nclass`` classes, their
+A per-plane model reads class fractions in its own classes (:mod:`gravelbed.coupling.codegen`); a sample-level
+model reads scale-free descriptors of the whole grain size distribution (:mod:`gravelbed.learn.features`). So
+the generated module takes the sediment classes of the host model as they are — ``nclass`` classes, their
 ``nclass + 1`` edges in mm and their mass fractions — and computes the descriptors itself, exactly as
 :class:`gravelbed.grains.sample.GrainSizeSample` does for ``GrainSizeSample.from_class_fractions(edges,
 fractions)`` (percentiles log-linear between class edges, ``np.interp`` of the % finer curve in log D for
@@ -15,8 +15,8 @@ Every input of the model must be one of :data:`SAMPLE_DESCRIPTORS` (the union of
 :data:`gravelbed.learn.features.FEATURE_SETS`); the generated code computes all of them and gathers the
 model's inputs in the model's order, so either feature set (or any subset, in any order) exports. What is
 printed into the code from the model file is numbers only (17 significant digits: every double round-trips)
-and, in comments, :func:`gravelbed.codegen.comment_text` of free text; input names are matched against
-:data:`SAMPLE_DESCRIPTORS` and the known name is printed.
+and, in comments, :func:`gravelbed.coupling.codegen.comment_text` of free text; input names are matched
+against :data:`SAMPLE_DESCRIPTORS` and the known name is printed.
 
 API (Fortran ``module gravelbed_porosity_mod``; C ``gravelbed_porosity.h``, which also declares the
 ``bind(c)`` entries of the Fortran module):

@@ -1,7 +1,8 @@
 """The published data the validation cases compare with (Bui et al. 2019, sections 3.2-3.3, Tables 2 and
 4): the packaged reference files with their provenance (``gravelbed/data/reference/``, one JSON sidecar and
 one CSV per case, see docs/validation.md), the paper's own scores of its DEM against them, and the score
-table of a comparison (R, RMSE, MAE, eqs. 24-26 of :mod:`gravelbed.metrics`, simulated = x, measured = y).
+table of a comparison (R, RMSE, MAE, eqs. 24-26 of :mod:`gravelbed.analysis.metrics`, simulated = x,
+measured = y).
 """
 
 from __future__ import annotations
