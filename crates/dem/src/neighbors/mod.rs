@@ -62,8 +62,8 @@
 //!
 //! # Files
 //!
-//! * `hierarchical.rs`: [`NeighborGrid`], the multilevel grid the engine uses (periodic builds
-//!   included);
+//! * `hierarchical/`: [`NeighborGrid`], the multilevel grid the engine uses: `mod.rs` the build
+//!   and its search kernels, `periodic.rs` the periodic build through image grains;
 //! * `uniform.rs`: [`UniformGrid`], the LIGGGHTS-style single grid that the tests and
 //!   `benches/neighbors.rs` compare against;
 //! * `tests.rs`: both grids against brute force.
