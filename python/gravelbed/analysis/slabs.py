@@ -4,10 +4,10 @@ bulk porosity of an interior region (the volumetric counterparts of the planes o
 A sphere's volume between two heights is closed form (:func:`sphere_slab_volume`, two caps). Grains wholly
 inside the lateral region of the bed count with that exact volume; a grain crossing a side boundary (a wall,
 or the ``wall_margin`` kept from it) counts with 24-point Gauss-Legendre quadrature over height of its
-exactly clipped circle areas (:func:`gravelbed.analysis.sections.circle_rect_area` /
-:func:`~gravelbed.analysis.sections.circle_disc_area`). Periodic axes are handled as in :mod:`.sections`:
+exactly clipped circle areas (:func:`gravelbed.analysis.geometry.circle_rect_area` /
+:func:`~gravelbed.analysis.geometry.circle_disc_area`). Periodic axes are handled as in :mod:`.sections`:
 no wall there, a grain straddling the seam counted once, whole. The bed geometry (floor, surface) is
-:func:`gravelbed.analysis.sections.bed_geometry`'s.
+:func:`gravelbed.analysis.geometry.bed_geometry`'s.
 """
 
 from __future__ import annotations
@@ -20,19 +20,18 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
-from .sections import (
+from .geometry import (
     BedGeometry,
     SectionsError,
     _check_snapshot,
     _clip_bounds,
     _d_volume,
-    _provenance,
     _wrap,
     bed_geometry,
     circle_disc_area,
     circle_rect_area,
-    profile,
 )
+from .sections import _provenance, profile
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..snapshot import Snapshot
