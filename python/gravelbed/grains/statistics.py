@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .sample import phi_from_mm
+from .scales import phi_from_mm
 
 __all__ = ["TRACE_PERCENT", "WENTWORTH_CLASSES", "gradistat", "folk_1954_group", "modes"]
 

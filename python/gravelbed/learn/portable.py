@@ -26,6 +26,13 @@ target scalers, the training range and a calibrated prediction interval (see doc
 Loading and predicting import numpy (and pydantic for the file's schema) only, never scikit-learn or
 pandas (tests/test_layering.py keeps that). A fitted estimator is accepted wherever a model is through its
 ``portable()`` method (duck typing), so this module does not import the estimator.
+
+Size (~640 lines, over the package's ~600, half of them :class:`PortableModel`): one job, the model file
+and its use. The loading, the shipped model and :func:`predict_porosity` are the model's own front (they
+return or take a :class:`PortableModel`); moved to a module of their own they would import this one while
+this path (``gravelbed.learn.portable.predict_porosity``, the documented one) re-exported them: a cycle.
+The parts that are a job of their own already live beside it: :mod:`.evaluator` (the forward pass),
+:mod:`.inputs` (the input matrix and its checks), :mod:`.schema` (the file's schema).
 """
 
 from __future__ import annotations

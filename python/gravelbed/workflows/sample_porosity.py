@@ -43,7 +43,9 @@ One module per job: this one holds the formulas' rows, the recommended value and
 (:func:`sample_results`, :func:`predict_samples`, :func:`read_and_predict`, ``porosity_from_*``);
 :mod:`.sample_surrogate` the surrogate's rows, :mod:`.sample_tables` the tables and writers,
 :mod:`.sample_rows` what they share (the row, the plausibility flag, the ``model`` argument). Every name
-that lived here before the split is importable from here.
+that lived here before the split is importable from here. Size (~600 lines, a third of them this
+documentation and the numpydoc sections of the five entry points): what is left is the one job of turning
+a sample into its rows and its recommended value.
 """
 
 from __future__ import annotations
