@@ -42,9 +42,10 @@ def test_fingerprint_ignores_threads_and_output_only():
 
 
 def test_the_committed_results_store_is_still_found_by_fingerprint(tmp_path):
-    """Every folder of the shipped results store is named by the fingerprint of one packing the shipped
-    design plans (design-v2 plans every packing of design-v1): a changed digest would orphan the store."""
-    _, points = plan_campaign(load_design(CAMPAIGN / "design-v2.toml"), tmp_path)
+    """Every folder of the shipped results store is named by the fingerprint of one packing the newest
+    design plans (design-v3 plans every packing of design-v2, which plans every packing of design-v1): a
+    changed digest would orphan the store."""
+    _, points = plan_campaign(load_design(CAMPAIGN / "design-v3.toml"), tmp_path)
     store = sorted(p.name for p in (CAMPAIGN / "results").iterdir() if p.is_dir())
     assert len(store) > 100
     assert set(store) <= set(points["fingerprint"])
