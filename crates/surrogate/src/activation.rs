@@ -1,8 +1,10 @@
 //! The activations, branch-free so that a loop over them vectorises: [`tanh`] (expm1-based, the
 //! earlier evaluator's, kept with its accuracy tests) and the network's [`logistic`] /
-//! [`logistic_with`] (Cody-Waite exponential, degree-11 polynomial, polynomial reciprocal refined
-//! by multiply-adds), each in a scalar form and a form on N lanes that the kernels run; the two
-//! forms perform the same operations per value and give the same bits.
+//! [`logistic_with`] (Cody-Waite exponential with a 16-entry table of 2^(j/16) and a degree-5
+//! polynomial, polynomial reciprocal refined by multiply-adds), each in a scalar form and a form
+//! on N lanes that the kernels run (with the table lookup of their instruction set:
+//! `exp2_16ths_lookup`, `exp2_16ths_avx2`, `exp2_16ths_avx512`); the forms perform the same
+//! operations per value and give the same bits.
 
 const LOG2E: f64 = std::f64::consts::LOG2_E;
 /// ln 2 split Cody-Waite style (fdlibm's constants): `k * LN2_HI` is exact for |k| < 2^20.
@@ -132,22 +134,51 @@ pub(crate) fn tanh_generic(v: &mut [f64]) {
 /// Largest |v| the logistic's exponential is evaluated at: e^-700 = 1e-304 is still a normal
 /// number, and beyond it 1/(1 + e^|v|) is below 1e-304 (the clamp changes the result by less).
 const LOGISTIC_V_MAX: f64 = 700.0;
-/// e^r on |r| <= ln2/2 (1 + 1e-4): Chebyshev interpolation of degree 11, coefficients of r^0..r^11
-/// rounded to f64 (computed with mpmath at 40 digits; truncation error 1.6e-17 relative).
-const EXP_POLY: [f64; 12] = [
-    1.0,
-    1.0,
-    0.500_000_000_000_001_9,
-    0.166_666_666_666_666_8,
-    0.041_666_666_666_487_95,
-    0.008_333_333_333_319_589,
-    0.001_388_888_895_235_286_3,
-    0.000_198_412_698_900_764_03,
-    2.480_148_544_156_131_3e-5,
-    2.755_724_088_722_987e-6,
-    2.763_265_472_252_779e-7,
-    2.511_004_920_481_865_8e-8,
+/// e^r = 1 + r P(r) on |r| <= ln2/32 (1 + 1e-4): P of degree 5 interpolating (e^r - 1) / r at the
+/// Chebyshev nodes, coefficients of r^0..r^5 rounded to f64 (computed with mpmath at 50 digits;
+/// max relative error of 1 + r P(r) with these coefficients 1.4e-17).
+const EXPM1_POLY: [f64; 6] = [
+    1.000_000_000_000_000_7,
+    0.500_000_000_000_000_1,
+    0.166_666_666_642_087_24,
+    0.041_666_666_663_594_25,
+    0.008_333_473_002_881_155,
+    0.001_388_906_347_556_763,
 ];
+/// 2^(j/16) for j = 0..15, correctly rounded (mpmath): e^-x = 2^q 2^(j/16) e^r with
+/// 16 q + j = round(-16 x / ln2), so that the polynomial only spans |r| <= ln2/32.
+pub const EXP2_16THS: [f64; 16] = [
+    f64::from_bits(0x3ff0_0000_0000_0000),
+    f64::from_bits(0x3ff0_b558_6cf9_890f),
+    f64::from_bits(0x3ff1_72b8_3c7d_517b),
+    f64::from_bits(0x3ff2_387a_6e75_6238),
+    f64::from_bits(0x3ff3_06fe_0a31_b715),
+    f64::from_bits(0x3ff3_dea6_4c12_3422),
+    f64::from_bits(0x3ff4_bfda_d536_2a27),
+    f64::from_bits(0x3ff5_ab07_dd48_5429),
+    f64::from_bits(0x3ff6_a09e_667f_3bcd),
+    f64::from_bits(0x3ff7_a114_73eb_0187),
+    f64::from_bits(0x3ff8_ace5_422a_a0db),
+    f64::from_bits(0x3ff9_c491_82a3_f090),
+    f64::from_bits(0x3ffa_e89f_995a_d3ad),
+    f64::from_bits(0x3ffc_199b_dd85_529c),
+    f64::from_bits(0x3ffd_5818_dcfb_a487),
+    f64::from_bits(0x3ffe_a4af_a2a4_90da),
+];
+/// 16 / ln 2 (16 log2 e: an exact scaling of LOG2E).
+const LOG2E_16: f64 = 16.0 * LOG2E;
+/// ln2 / 16 split as [`LN2_HI`], [`LN2_LO`] (exact scalings): `k * LN2_16_HI` is exact for
+/// |k| < 2^21.
+const LN2_16_HI: f64 = LN2_HI / 16.0;
+const LN2_16_LO: f64 = LN2_LO / 16.0;
+/// [`ROUND_MAGIC`] + 1023 * 16: t = -16 x / ln2 + this holds k + 16368 (k = round(-16 x / ln2) in
+/// -16158..=0) in its low mantissa bits, a nonnegative integer whose low 4 bits are j = k mod 16
+/// (the table index) and whose bits 4..14 are q + 1023 (q = floor(k / 16)), the biased exponent of
+/// 2^q: both read off t's bits without integer arithmetic on k.
+const ROUND_MAGIC_16: f64 = ROUND_MAGIC + 16_368.0;
+/// Keeps bits 52..63 of `t.to_bits() << 48`, i.e. t's bits 4..15 as an exponent field (bit 63, the
+/// sign, is t's bit 15: zero, as k + 16368 < 2^14).
+const EXP_FIELD_MASK: u64 = 0xfff0_0000_0000_0000;
 /// 1/g on 1 <= g <= 2: the polynomial p of degree 3 with 1 - g p(g) = T4(2g - 3) / T4(-3) (the
 /// minimax relative error, 1.7e-3); two refinements follow (see [`logistic`]).
 const RCP_POLY: [f64; 4] = [
@@ -176,64 +207,119 @@ pub(crate) const PORTABLE_FMA: bool = cfg!(any(target_arch = "aarch64", target_f
 /// tanh(t) is 2 logistic(2t) - 1, folded into the weights by [`FoldedNet::new`]).
 ///
 /// Branch-free and without a division, so that a loop over it vectorises into multiply-adds only:
-/// with x = min(|v|, 700), f = e^-x = 2^-k e^-r (k = round(x / ln2), Cody-Waite reduction,
-/// degree-11 polynomial), g = 1 + f in (1, 2], 1/g from a degree-3 minimax polynomial refined by
-/// one Newton and one third-order step (relative error 1.7e-3 -> 2.9e-6 -> 2.5e-17), and
-/// logistic(v) = 1/g for v >= 0, f/g for v < 0.
+/// with x = min(|v|, 700), f = e^-x = 2^q 2^(j/16) e^r (16 q + j = k = round(-16 x / ln2),
+/// Cody-Waite reduction to |r| <= ln2/32, 2^(j/16) from the 16-entry table [`EXP2_16THS`],
+/// e^r = 1 + r P(r) with P of degree 5, 2^q built from its exponent bits), g = 1 + f in (1, 2],
+/// 1/g from a degree-3 minimax polynomial refined by one Newton and one third-order step
+/// (relative error 1.7e-3 -> 2.9e-6 -> 2.5e-17), and logistic(v) = 1/g for v >= 0, f/g for v < 0.
+/// (Until 2026-12-21 e^r was a degree-11 polynomial on |r| <= ln2/2: 11 multiply-adds, against
+/// 5, a table lookup and one multiply now, for the same accuracy.)
 ///
 /// Accuracy against the logistic computed with `f64::exp` on a dense grid, log grids and random
-/// values over all of R (tests/logistic.rs): max absolute error 3.3e-16, 3 ulp of values near 1,
-/// relative 4.4e-16 down to v = -700, fused or not (the network sums these
-/// values times its output weights, so an output's error is at most 3.3e-16 times the sum of
-/// |B|, plus the rounding of the sums). NaN -> NaN, +inf -> 1, -inf -> e^-700.
+/// values over all of R (tests/logistic.rs): max absolute error 3.4e-16, 3 ulp of values near 1,
+/// relative 1e-15 down to v = -700, fused or not (the network sums these values times its
+/// output weights, so an output's error is at most 3.4e-16 times the sum of |B|, plus the
+/// rounding of the sums). NaN -> NaN, +inf -> 1, -inf -> e^-700.
 ///
-/// `FMA` chooses fused multiply-adds (the AVX2 and AVX-512 kernels; the same bits on both) or
-/// separate multiplies and adds (the portable kernel on x86-64): the two differ by rounding only.
+/// `FMA` chooses fused multiply-adds (the AVX2 and AVX-512 kernels; the same bits on both: the
+/// table lookup is exact whichever instruction does it) or separate multiplies and adds (the
+/// portable kernel on x86-64): the two differ by rounding only.
 #[inline(always)]
 pub fn logistic_with<const FMA: bool>(v: f64) -> f64 {
     let mut l = [v];
-    logistic_lanes::<FMA, 1>(&mut l);
+    logistic_lanes::<FMA, 1>(&mut l, &exp2_16ths_lookup::<1>);
     l[0]
+}
+
+/// The table lookup of [`logistic_lanes`], portable: tab[l] = 2^(j/16) with j the low 4 bits of
+/// t[l] (see [`ROUND_MAGIC_16`]).
+#[inline(always)]
+pub(crate) fn exp2_16ths_lookup<const N: usize>(t: &[f64; N], tab: &mut [f64; N]) {
+    for (o, t) in tab.iter_mut().zip(t) {
+        *o = EXP2_16THS[(t.to_bits() & 15) as usize];
+    }
+}
+
+/// [`exp2_16ths_lookup`] with AVX-512F: one two-register permute per 8 values (`vpermt2pd` reads
+/// the low 4 bits of each index lane), the same values. Only called, inlined, from functions
+/// compiled with `avx512f` (the intrinsics then inline too).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn exp2_16ths_avx512<const N: usize>(t: &[f64; N], tab: &mut [f64; N]) {
+    use std::arch::x86_64::*;
+    // SAFETY: reached only from `#[target_feature(enable = "avx512f")]` functions (rows_avx512,
+    // logistic_avx512), which run only where `Kernel::Avx512.is_available()`; every load and
+    // store is of 8 f64 inside the arrays (N is a multiple of 8, asserted).
+    const { assert!(N.is_multiple_of(8)) };
+    unsafe {
+        let lo = _mm512_loadu_pd(EXP2_16THS.as_ptr());
+        let hi = _mm512_loadu_pd(EXP2_16THS.as_ptr().add(8));
+        for (tc, oc) in t.chunks_exact(8).zip(tab.chunks_exact_mut(8)) {
+            let idx = _mm512_castpd_si512(_mm512_loadu_pd(tc.as_ptr()));
+            _mm512_storeu_pd(oc.as_mut_ptr(), _mm512_permutex2var_pd(lo, idx, hi));
+        }
+    }
+}
+
+/// [`exp2_16ths_lookup`] with AVX2: one gather per 4 values, the same values. Only called,
+/// inlined, from functions compiled with `avx2` (the intrinsics then inline too).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn exp2_16ths_avx2<const N: usize>(t: &[f64; N], tab: &mut [f64; N]) {
+    use std::arch::x86_64::*;
+    const { assert!(N.is_multiple_of(4)) };
+    // SAFETY: reached only from `#[target_feature(enable = "avx2,fma")]` functions (rows_avx2,
+    // logistic_avx2), which run only where `Kernel::Avx2.is_available()`; the loads and stores
+    // are of 4 f64 inside the arrays, and the gathered indices are masked to 0..16.
+    unsafe {
+        let mask = _mm256_set1_epi64x(15);
+        for (tc, oc) in t.chunks_exact(4).zip(tab.chunks_exact_mut(4)) {
+            let idx = _mm256_and_si256(_mm256_castpd_si256(_mm256_loadu_pd(tc.as_ptr())), mask);
+            let v = _mm256_i64gather_pd::<8>(EXP2_16THS.as_ptr(), idx);
+            _mm256_storeu_pd(oc.as_mut_ptr(), v);
+        }
+    }
 }
 
 /// [`logistic_with`] on N values at once, written step by step over the lanes (as
 /// `tanh_lanes`): each step is one simple loop over N independent values, which the compiler
 /// vectorises; the steps per value are those of the scalar form, so the bits are the same.
+/// `lookup` is the table lookup ([`exp2_16ths_lookup`] or a kernel's own, giving the same values).
 #[inline(always)]
-pub(crate) fn logistic_lanes<const FMA: bool, const N: usize>(v: &mut [f64; N]) {
-    let mut w = [0.0f64; N];
-    for (w, &u) in w.iter_mut().zip(v.iter()) {
-        let a = u.abs();
-        // `>` is false for NaN, so NaN passes the clamp and propagates to the result.
-        *w = -(if a > LOGISTIC_V_MAX {
-            LOGISTIC_V_MAX
+pub(crate) fn logistic_lanes<const FMA: bool, const N: usize>(
+    v: &mut [f64; N],
+    lookup: &impl Fn(&[f64; N], &mut [f64; N]),
+) {
+    // r holds w = -|u| clamped to -700 until it becomes w - k ln2/16
+    let (mut t, mut r) = ([0.0f64; N], [0.0f64; N]);
+    for ((t, w), &u) in t.iter_mut().zip(r.iter_mut()).zip(v.iter()) {
+        // `<` is false for NaN, so NaN passes the clamp and propagates.
+        let a = -u.abs();
+        *w = if a < -LOGISTIC_V_MAX {
+            -LOGISTIC_V_MAX
         } else {
             a
-        });
+        };
+        *t = madd::<FMA>(*w, LOG2E_16, ROUND_MAGIC_16);
     }
-    let mut s = [0.0f64; N]; // 2^k
-    let mut r = [0.0f64; N]; // w - k ln2
-    for ((s, r), &w) in s.iter_mut().zip(r.iter_mut()).zip(w.iter()) {
-        let t = madd::<FMA>(w, LOG2E, ROUND_MAGIC);
-        let k = t - ROUND_MAGIC; // -round(|v| / ln2), in -1010..=0
-        let rr = madd::<FMA>(k, -LN2_HI, w);
-        *r = madd::<FMA>(k, -LN2_LO, rr);
-        // k as an integer = the low bits of t (two's complement); 2^k has biased exponent k + 1023
-        *s = f64::from_bits(
-            t.to_bits()
-                .wrapping_add(1023u64.wrapping_sub(ROUND_MAGIC.to_bits()))
-                << 52,
-        );
+    let mut st = [0.0f64; N]; // 2^q 2^(j/16): exact (2^q >= 2^-1010 is normal)
+    lookup(&t, &mut st);
+    for ((st, r), &t) in st.iter_mut().zip(r.iter_mut()).zip(t.iter()) {
+        let w = *r;
+        let k = t - ROUND_MAGIC_16; // -16158..=0
+        let rr = madd::<FMA>(k, -LN2_16_HI, w);
+        *r = madd::<FMA>(k, -LN2_16_LO, rr);
+        *st *= f64::from_bits((t.to_bits() << 48) & EXP_FIELD_MASK);
     }
-    let mut q = [EXP_POLY[11]; N];
-    for &cf in EXP_POLY[..11].iter().rev() {
+    let mut q = [EXPM1_POLY[5]; N];
+    for &cf in EXPM1_POLY[..5].iter().rev() {
         for (q, &r) in q.iter_mut().zip(r.iter()) {
             *q = madd::<FMA>(*q, r, cf);
         }
     }
     let mut g = [0.0f64; N];
-    for ((g, q), &s) in g.iter_mut().zip(q.iter_mut()).zip(s.iter()) {
-        *q *= s; // f = e^-|v| in [1e-304, 1]
+    for (((g, q), &r), &st) in g.iter_mut().zip(q.iter_mut()).zip(r.iter()).zip(st.iter()) {
+        *q = madd::<FMA>(st, r * *q, st); // f = 2^q 2^(j/16) (1 + r P(r)) = e^-|v| in [1e-304, 1]
         *g = 1.0 + *q; // in (1, 2]
     }
     let mut y = [RCP_POLY[3]; N];
@@ -259,17 +345,20 @@ pub fn logistic(v: f64) -> f64 {
 
 /// [`logistic_lanes`] over a slice, 32 values at a time (a short tail is padded).
 #[inline(always)]
-pub(crate) fn logistic_slice<const FMA: bool>(v: &mut [f64]) {
+pub(crate) fn logistic_slice<const FMA: bool>(
+    v: &mut [f64],
+    lookup: &impl Fn(&[f64; 32], &mut [f64; 32]),
+) {
     let mut chunks = v.chunks_exact_mut(32);
     for c in &mut chunks {
         let c: &mut [f64; 32] = c.try_into().expect("chunk of 32");
-        logistic_lanes::<FMA, 32>(c);
+        logistic_lanes::<FMA, 32>(c, lookup);
     }
     let tail = chunks.into_remainder();
     if !tail.is_empty() {
         let mut pad = [0.0f64; 32];
         pad[..tail.len()].copy_from_slice(tail);
-        logistic_lanes::<FMA, 32>(&mut pad);
+        logistic_lanes::<FMA, 32>(&mut pad, lookup);
         let n = tail.len();
         tail.copy_from_slice(&pad[..n]);
     }

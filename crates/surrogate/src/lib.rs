@@ -16,13 +16,17 @@
 //!
 //! * the network is evaluated in its logistic form (tanh(t) = 2 logistic(2t) - 1, folded into
 //!   the weights once, see [`FoldedNet`]) with a branch-free, division-free [`logistic`]
-//!   (Cody-Waite exponential, degree-11 polynomial, polynomial reciprocal refined by
-//!   multiply-adds; max absolute error 3.3e-16) that vectorises like any arithmetic;
-//! * rows are evaluated in tiles of 8 rows x 8 (AVX-512) or 4 (AVX2) hidden units held in
-//!   registers (explicit intrinsics: each input vector is loaded once per unit group), with
-//!   fused multiply-adds;
+//!   (Cody-Waite exponential with a 16-entry table of 2^(j/16) and a degree-5 polynomial,
+//!   polynomial reciprocal refined by multiply-adds; max absolute error 3.4e-16) that vectorises
+//!   like any arithmetic;
+//! * rows are evaluated in tiles of 16 rows x 8 hidden units (AVX-512: 16 accumulators, enough to
+//!   fill both FMA ports) or 8 x 4 (AVX2) held in registers (explicit intrinsics: each input
+//!   vector is loaded once per unit group), with fused multiply-adds;
+//! * an input that is zero in every row of a tile is skipped in the first layer (it adds exactly
+//!   nothing: the same bits; most class fractions of a narrow GSD are zero);
 //! * the second layer skips the zeros of the block-diagonal B that `fold_network` builds for the
-//!   members (each output reads only the range of hidden units holding its nonzero weights);
+//!   members (each output reads only the range of hidden units holding its nonzero weights) and
+//!   runs group by group right after the activation (no buffer of hidden values);
 //! * the same code is compiled three times (portable x86-64 = SSE2, AVX2 + FMA, AVX-512F; see
 //!   [`Kernel`]) and the widest the CPU has is picked at run time, so no `target-cpu` flag is
 //!   needed and the library runs on any x86-64 (and any other architecture, portably);
@@ -62,16 +66,16 @@ mod error;
 mod kernel;
 mod net;
 
-pub use activation::{logistic, logistic_with, tanh};
+pub use activation::{logistic, logistic_with, tanh, EXP2_16THS};
 pub use checks::{check_inputs, InputProblem, InputSummary};
 pub use domain::{DomainCheck, DomainIndex, SearchStats};
 pub use error::EvalError;
 pub use kernel::Kernel;
 pub use net::FoldedNet;
 
-/// Rows evaluated together by one tile of the AVX2 and AVX-512 kernels (4 for the portable one):
-/// the innermost dimension, one AVX-512 register or two AVX2 ones per hidden unit.
-pub const BLOCK_ROWS: usize = 8;
+/// Rows evaluated together by one tile of the AVX-512 kernel (the AVX2 kernel's tiles have 8, the
+/// portable one's 4): the innermost dimension, two AVX-512 registers per hidden unit.
+pub const BLOCK_ROWS: usize = 16;
 
 /// Rows per parallel task (a multiple of [`BLOCK_ROWS`]); inputs of at most this many rows are
 /// evaluated on the calling thread without waking the pool.

@@ -22,6 +22,7 @@ pub struct FoldedNet {
     pub(crate) b2: Vec<f64>, // b2[k * hp + j] = 2 B[j, k]
     pub(crate) d2: Vec<f64>,
     pub(crate) ranges: Vec<(usize, usize)>, // per output: units j0..j1 cover its nonzero weights (j1 > j0)
+    pub(crate) skip_zeros: bool, // every weight of A finite: an input that is 0 adds exactly nothing
 }
 
 impl FoldedNet {
@@ -115,6 +116,7 @@ impl FoldedNet {
             b2,
             d2,
             ranges,
+            skip_zeros: a.iter().all(|w| w.is_finite()),
         })
     }
 

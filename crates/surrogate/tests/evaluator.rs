@@ -52,6 +52,20 @@ impl Case {
         )
         .unwrap()
     }
+    /// A copy with A changed by `f`.
+    fn clone_with_a(&self, f: impl Fn(&mut Vec<f64>)) -> Case {
+        let mut a = self.a.clone();
+        f(&mut a);
+        Case {
+            p: self.p,
+            h: self.h,
+            m: self.m,
+            a,
+            c: self.c.clone(),
+            b: self.b.clone(),
+            d: self.d.clone(),
+        }
+    }
     /// y = tanh(X A + c) B + d, the definition, one row at a time.
     fn naive(&self, x: &[f64]) -> Vec<f64> {
         let n = x.len() / self.p;
@@ -216,6 +230,82 @@ fn same_bits_for_every_thread_count_kernel_and_chunking() {
             );
         }
     }
+}
+
+#[test]
+fn skipping_zero_inputs_changes_no_bit() {
+    // The first layer skips the inputs that are zero in every row of a block (512 rows). A row's
+    // bits must not depend on whether its zeros were skipped: the same row evaluated inside a
+    // block where those columns are nonzero elsewhere (not skipped), alone (skipped), with +0
+    // or -0, and with every kernel; a NaN in a mostly-zero column still gives NaN, and a
+    // non-finite weight turns skipping off (0 * inf is NaN in the definition).
+    let mut rng = Rng(11);
+    let mut case = Case::random(&mut rng, 25, 160, 5);
+    for j in 0..160 {
+        for k in 0..5 {
+            if j / 32 != k {
+                case.b[j * 5 + k] = 0.0;
+            }
+        }
+    }
+    let (p, m) = (case.p, case.m);
+    let net = case.net();
+    let n = 3 * 512 + 77;
+    let mut x = rng.vec(n * p, 0.0, 1.0);
+    for (r, row) in x.chunks_exact_mut(p).enumerate() {
+        for (i, v) in row.iter_mut().enumerate() {
+            // columns 0..6 always zero, 6..12 zero but in a few rows (other blocks keep them),
+            // 12..16 zero in the first block only, and some -0
+            let zero =
+                i < 6 || (i < 12 && r % 97 != 0) || (i < 16 && r < 512) || (i == 20 && r % 3 == 0);
+            if zero {
+                *v = if (r + i) % 5 == 0 { -0.0 } else { 0.0 };
+            }
+        }
+    }
+    let best = Kernel::best();
+    let mut reference = vec![0.0; n * m];
+    net.forward_with(best, false, &x, &mut reference).unwrap();
+    assert!(max_abs_diff(&reference, &case.naive(&x)) <= 1e-13);
+    for r in (0..n).step_by(13) {
+        let alone = eval(&net, &x[r * p..(r + 1) * p]);
+        assert_eq!(
+            bits(&alone),
+            bits(&reference[r * m..(r + 1) * m]),
+            "row {r}"
+        );
+        let mut flipped = x[r * p..(r + 1) * p].to_vec();
+        flipped
+            .iter_mut()
+            .filter(|v| **v == 0.0)
+            .for_each(|v| *v = -*v);
+        let alone = eval(&net, &flipped);
+        assert_eq!(
+            bits(&alone),
+            bits(&reference[r * m..(r + 1) * m]),
+            "row {r}, -0"
+        );
+    }
+    for kernel in Kernel::available() {
+        let mut y = vec![0.0; n * m];
+        net.forward_with(kernel, true, &x, &mut y).unwrap();
+        if kernel.fused() == best.fused() {
+            assert_eq!(bits(&y), bits(&reference), "{kernel:?}");
+        } else {
+            assert!(max_abs_diff(&y, &reference) <= 1e-14, "{kernel:?}");
+        }
+    }
+    let mut xn = x.clone();
+    xn[700 * p + 2] = f64::NAN; // a column zero in every other row of its block
+    let y = eval(&net, &xn);
+    assert!(y[700 * m..701 * m].iter().all(|v| v.is_nan()));
+    assert_eq!(bits(&y[..700 * m]), bits(&reference[..700 * m]));
+    let inf = case.clone_with_a(|a| a[3 * 160 + 7] = f64::INFINITY); // input 3 is always 0
+    let y = eval(&inf.net(), &x[..10 * p]);
+    assert!(
+        y.chunks_exact(m).all(|row| row[0].is_nan()),
+        "0 * inf must give NaN (unit 7 feeds output 0)"
+    );
 }
 
 #[test]
