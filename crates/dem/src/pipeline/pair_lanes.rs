@@ -14,8 +14,10 @@
 //! 256-bit registers; in the generic copy the same code runs on SSE2 (or scalar) registers with
 //! the same bits.
 //!
-//! The per-owner sums and the worst contacts are taken afterwards in queue (= pair) order, as
-//! the scalar loop takes them, so the sums and the verdict are also the same bits.
+//! The per-owner sums are taken afterwards in queue (= pair) order, as the scalar loop takes
+//! them, so they are the same bits. The worst contacts are tested per group against the worst
+//! so far (they only grow) and noted lane by lane in pair order only where a lane exceeds it,
+//! so the verdict is the same too.
 
 use super::checks::contact_severity;
 use super::forces::Worst;
@@ -184,10 +186,6 @@ pub(super) struct Queue {
     tj: [[f64; QUEUE]; 3],
     /// Shear history after this step, m.
     sh: [[f64; QUEUE]; 3],
-    /// Overlap / min(R_i, R_j).
-    overlap: [f64; QUEUE],
-    /// [`contact_severity`] of the pair.
-    severity: [f64; QUEUE],
 }
 
 /// Read-only per-particle arrays and settings the law reads.
@@ -219,8 +217,6 @@ impl Queue {
             ti: [[0.0; QUEUE]; 3],
             tj: [[0.0; QUEUE]; 3],
             sh: [[0.0; QUEUE]; 3],
-            overlap: [0.0; QUEUE],
-            severity: [0.0; QUEUE],
         }
     }
 
@@ -258,7 +254,7 @@ impl Queue {
             self.r2[q] = self.r2[nq - 1];
         }
         for g in 0..groups {
-            self.group::<ROLL, UPDATE>(inp, g * LANES, hs);
+            self.group::<ROLL, UPDATE>(inp, g * LANES, base, hs, worst);
         }
         // results in queue (= pair) order
         for q in 0..nq {
@@ -281,7 +277,6 @@ impl Queue {
                 // also without UPDATE: a slipping contact rescales its history (as the scalar law)
                 *hs.get_unchecked_mut(k) = [self.sh[0][q], self.sh[1][q], self.sh[2][q]];
             }
-            worst.note(self.overlap[q], self.severity[q], base + k);
         }
         self.len = 0;
         nq
@@ -289,13 +284,16 @@ impl Queue {
 
     /// The contact law for queue slots `q0..q0 + LANES`: `contact::ContactInput::pair` and
     /// `contact::evaluate` (no epsd) with the pair pass's overlap and severity, operation for
-    /// operation; results into the queue's result arrays.
+    /// operation; results into the queue's result arrays, the worst contacts (at `base` + pair
+    /// index) noted in `worst`.
     #[inline(always)]
     fn group<const ROLL: u8, const UPDATE: bool>(
         &mut self,
         inp: &LawInputs<'_>,
         q0: usize,
+        base: usize,
         hs: &[[f64; 3]],
+        worst: &mut Worst,
     ) {
         let ii: [usize; LANES] = std::array::from_fn(|l| self.i[q0 + l] as usize);
         let jj: [usize; LANES] = std::array::from_fn(|l| self.j[q0 + l] as usize);
@@ -444,6 +442,15 @@ impl Queue {
         let inv_small = div(splat(1.0), min(ri, rj));
         let overlap = mul(delta, inv_small);
         let severity: V = std::array::from_fn(|l| contact_severity(vn[l], inv_small[l], inp.dt));
+        // the worst contacts only grow: most groups change nothing, and a group that may is
+        // noted lane by lane in pair order (a padded lane repeats its pair: no change)
+        let mo = gt(overlap, splat(worst.overlap));
+        let ms = gt(severity, splat(worst.severity));
+        if mo[0] | mo[1] | mo[2] | mo[3] | ms[0] | ms[1] | ms[2] | ms[3] {
+            for l in 0..LANES {
+                worst.note(overlap[l], severity[l], base + kk[l]);
+            }
+        }
         for l in 0..LANES {
             let q = q0 + l;
             for c in 0..3 {
@@ -452,8 +459,6 @@ impl Queue {
                 self.tj[c][q] = torque_j[c][l];
                 self.sh[c][q] = shear[c][l];
             }
-            self.overlap[q] = overlap[l];
-            self.severity[q] = severity[l];
         }
     }
 }
