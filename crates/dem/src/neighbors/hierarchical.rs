@@ -118,6 +118,16 @@ impl NeighborGrid {
         self.entries.iter().map(|e| e.1)
     }
 
+    /// The particles were renumbered (`new_index[old]`, a permutation of the last build's n):
+    /// the kept order of the last build (the next build's nearly sorted start) follows them.
+    pub fn renumber(&mut self, new_index: &[u32]) {
+        if self.entries.len() == new_index.len() {
+            for e in &mut self.entries {
+                e.1 = new_index[e.1 as usize];
+            }
+        }
+    }
+
     #[inline]
     fn lookup(&self, key: u64) -> Option<(usize, usize)> {
         let mask = self.table.len() - 1;
@@ -221,17 +231,27 @@ impl NeighborGrid {
         let inv: [f64; MAX_LEVELS] = std::array::from_fn(|l| 1.0 / self.levels[l].cell_size);
 
         // --- cell keys, sort by (level, cell) ---------------------------------------------
-        self.entries.resize(n, (0, 0));
+        // The keys are made in the last build's order of the particles (when it holds n of
+        // them, a permutation of 0..n): grains move a fraction of a cell between builds, so
+        // the entries are then nearly sorted and the merge sort below (natural runs) does little
+        // work (at 1000 grains ~320 instructions per entry with the quicksort of a fresh order,
+        // serial below 2000 entries). The entries are distinct (particle index), so any order
+        // sorts to the same array.
+        if self.entries.len() != n {
+            self.entries.clear();
+            self.entries.extend((0..n as u32).map(|i| (0, i)));
+        }
         {
             let level = &self.level;
-            self.entries.par_iter_mut().enumerate().for_each(|(i, e)| {
+            self.entries.par_iter_mut().for_each(|e| {
+                let i = e.1 as usize;
                 let l = level[i] as usize;
                 let c = [
                     ifloor((pos[i][0] - lo[0]) * inv[l]),
                     ifloor((pos[i][1] - lo[1]) * inv[l]),
                     ifloor((pos[i][2] - lo[2]) * inv[l]),
                 ];
-                *e = (pack(l, c), i as u32);
+                e.0 = pack(l, c);
             });
         }
         self.occupied
@@ -256,7 +276,7 @@ impl NeighborGrid {
                     lh.count as f64 * coarse_side < lf.count as f64 * fine_side;
             }
         }
-        self.entries.par_sort_unstable();
+        self.entries.par_sort();
         // positions and radii gathered in cell order: the search then reads memory sequentially
         // whatever the order of the caller's particles
         self.spos.resize(n, [0.0; 4]);

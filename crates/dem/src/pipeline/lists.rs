@@ -103,6 +103,8 @@ impl Simulation {
             inv[old] = new as u32;
         }
         self.s.particles.permute(&perm);
+        // the grid's kept order (the next build's nearly sorted start) in the new numbering
+        self.grid.renumber(&inv);
         let nw = self.walls.len();
         let old_wh = std::mem::take(&mut self.s.wall_hist);
         self.s.wall_hist = perm
