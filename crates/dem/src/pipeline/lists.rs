@@ -19,35 +19,68 @@ const PAIR_MIN_LEN: usize = 512;
 /// Minimum particles per rayon task of the wall gaps (~135 instructions per grain for a box):
 /// 256 gives a 1000-grain bed 4 tasks (with the engine's 1024 per task it was one).
 const GAP_MIN_LEN: usize = 256;
+/// Owner rows per rayon task of the owner index (~3 instructions per pair, 10 per row).
+const OWNER_ROWS: usize = 256;
 
 impl Simulation {
     /// Owner index and reverse (by partner) index of the current pair list.
     pub(super) fn build_indices(&mut self) {
         let n = self.s.particles.len();
         let np = self.pairs.partners.len();
-        self.pair_i.clear();
-        self.pair_i.reserve(np);
-        for i in 0..self.pairs.offsets.len().saturating_sub(1) {
-            let c = self.pairs.offsets[i + 1] - self.pairs.offsets[i];
-            self.pair_i.extend(std::iter::repeat_n(i as u32, c));
+        let offsets = &self.pairs.offsets;
+        let rows = offsets.len().saturating_sub(1);
+        // owner per pair, in blocks of rows (one rayon task each: the serial fill was ~28
+        // instructions per row, 0.4 % of a 1000-grain pour's instructions on one thread)
+        // every entry is written below: no clearing
+        self.pair_i.resize(np, 0);
+        {
+            let mut blocks = Vec::with_capacity(rows.div_ceil(OWNER_ROWS));
+            let mut rest = &mut self.pair_i[..];
+            for lo in (0..rows).step_by(OWNER_ROWS) {
+                let hi = (lo + OWNER_ROWS).min(rows);
+                let (b, r) = std::mem::take(&mut rest).split_at_mut(offsets[hi] - offsets[lo]);
+                rest = r;
+                blocks.push((lo, hi, b));
+            }
+            blocks.into_par_iter().for_each(|(lo, hi, b)| {
+                let base = offsets[lo];
+                let mut i = lo;
+                for (k, o) in b.iter_mut().enumerate() {
+                    // the row of pair base + k (rows without pairs are stepped over)
+                    while offsets[i + 1] - base <= k {
+                        i += 1;
+                    }
+                    debug_assert!(i < hi);
+                    *o = i as u32;
+                }
+            });
         }
-        self.rev_offsets.clear();
-        self.rev_offsets.resize(n + 1, 0);
-        for &j in &self.pairs.partners {
-            self.rev_offsets[j as usize + 1] += 1;
+        let partners = &self.pairs.partners[..];
+        let rev_offsets = &mut self.rev_offsets;
+        rev_offsets.clear();
+        rev_offsets.resize(n + 1, 0);
+        for &j in partners {
+            // SAFETY: partners are indices of particles (< n), checked when the list is built
+            // and when a checkpoint is restored; rev_offsets.len() == n + 1.
+            debug_assert!((j as usize) < n);
+            unsafe { *rev_offsets.get_unchecked_mut(j as usize + 1) += 1 };
         }
         for i in 0..n {
-            self.rev_offsets[i + 1] += self.rev_offsets[i];
+            rev_offsets[i + 1] += rev_offsets[i];
         }
-        self.rev_pairs.clear();
+        // every entry is written below (each pair once): no clearing
         self.rev_pairs.resize(np, 0);
-        let mut fill = self.rev_offsets[..n].to_vec();
-        for (k, &j) in self.pairs.partners.iter().enumerate() {
-            let j = j as usize;
-            self.rev_pairs[fill[j]] = k as u32;
-            fill[j] += 1;
+        let mut fill = rev_offsets[..n].to_vec();
+        for (k, &j) in partners.iter().enumerate() {
+            // SAFETY: j < n = fill.len(); fill[j] < rev_offsets[j + 1] <= np = rev_pairs.len()
+            // (each j is counted once per occurrence).
+            unsafe {
+                let f = fill.get_unchecked_mut(j as usize);
+                *self.rev_pairs.get_unchecked_mut(*f) = k as u32;
+                *f += 1;
+            }
         }
-        self.pair_out.clear();
+        // every pair's force is written by the pair pass before it is read: no clearing
         self.pair_out.resize(np, PairForce::default());
         if self.shear.len() != np {
             self.shear.resize(np, [0.0; 3]);
