@@ -215,7 +215,8 @@ impl DomainIndex {
     }
 
     /// `(in_range, inside)` per row of raw inputs X (n, p): the flags of `check` (the same values)
-    /// from the flag-only search, which stops at the first training row within the threshold.
+    /// from the flag-only search (a k-d tree; it stops at the first training row within the
+    /// threshold).
     #[pyo3(signature = (X, threads=None))]
     #[allow(non_snake_case, clippy::type_complexity)]
     fn inside<'py>(

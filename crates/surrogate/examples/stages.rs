@@ -164,6 +164,21 @@ fn main() {
             let (_, inside) = index.inside_with(kernel, false, &x).unwrap();
             sink += inside.iter().filter(|&&b| b).count() as f64;
         }
+        "flagstats" => {
+            let (_, inside, st) = index.inside_stats(&x).unwrap();
+            let ins = inside.iter().filter(|&&b| b).count();
+            println!(
+                "flag search: {} rows, {ins} inside, {} leaves of {}: {:.2} leaves/row, {} box rejects, \
+                 {} decided by the first leaf",
+                n,
+                index.flag_leaves(),
+                index.points(),
+                st.leaves as f64 / st.rows as f64,
+                st.box_rejects,
+                st.first_leaf
+            );
+            sink += ins as f64;
+        }
         "none" => {}
         s => panic!("unknown stage {s}"),
     };

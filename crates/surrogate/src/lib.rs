@@ -68,7 +68,7 @@ mod net;
 
 pub use activation::{logistic, logistic_with, tanh, EXP2_16THS};
 pub use checks::{check_inputs, InputProblem, InputSummary};
-pub use domain::{DomainCheck, DomainIndex, SearchStats};
+pub use domain::{DomainCheck, DomainIndex, FlagStats, SearchStats};
 pub use error::EvalError;
 pub use kernel::Kernel;
 pub use net::FoldedNet;

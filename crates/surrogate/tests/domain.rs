@@ -228,3 +228,153 @@ fn flag_only_search_gives_the_flags_of_the_exact_one() {
     }
     assert!(ix.inside(&x[..p + 1]).is_err());
 }
+
+/// `inside` against `check` (the exact nearest distance) on every kernel, 1 and 3 threads.
+fn assert_flags_match(ix: &DomainIndex, x: &[f64]) -> Vec<f64> {
+    let exact = ix.check(x).expect("check");
+    for kernel in Kernel::available() {
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool");
+            let (ir, ins) = pool
+                .install(|| ix.inside_with(kernel, true, x))
+                .expect("inside");
+            assert_eq!(ir, exact.in_range, "{kernel:?} {threads}");
+            for (q, (&a, &b)) in ins.iter().zip(&exact.inside).enumerate() {
+                assert_eq!(
+                    a, b,
+                    "{kernel:?} {threads} threads, row {q}: distance {:e}",
+                    exact.distance[q]
+                );
+            }
+        }
+    }
+    let (ir, ins, st) = ix.inside_stats(x).expect("stats");
+    assert_eq!((ir, &ins), (exact.in_range, &exact.inside));
+    assert!(st.rows <= (x.len() / ix.inputs()) as u64);
+    exact.distance
+}
+
+#[test]
+fn flag_search_gives_the_exact_verdict_at_the_threshold() {
+    // training row r moved by 2 along input 0 and by a small step s along input 1 (inputs 0 and
+    // 1 are 0 in every training row; scale 1, mean 0; threshold 2): its exact squared distance is
+    // (4 + s^2) + 0, scanned across 4, next_up(4) (whose square root rounds to 2: inside) and
+    // the next double (outside)
+    let mut rng = Rng(5);
+    let (pts, ix) = domain(&mut rng, 238, 18, 9);
+    let p = 18;
+    let mut x = Vec::new();
+    let mut e = Vec::new();
+    for r in (0..238).step_by(7) {
+        for k in 0..64 {
+            let s = k as f64 * 1e-9;
+            let mut row = pts[r * p..(r + 1) * p].to_vec();
+            row[0] = if k % 2 == 0 { 2.0 } else { -2.0 };
+            row[1] = s;
+            x.extend(row);
+            e.push(4.0 + s * s);
+        }
+    }
+    let d = assert_flags_match(&ix, &x);
+    let (_, ins) = ix.inside(&x).expect("inside");
+    let mut seen = [0; 3];
+    for (q, &eq) in e.iter().enumerate() {
+        if d[q] == eq.sqrt() {
+            // the moved row is the nearest: the verdict is sqrt(e) <= 2, exactly
+            assert_eq!(ins[q], eq.sqrt() <= 2.0, "row {q}: e = {eq:e}");
+            let up = 4.0f64.next_up();
+            for (c, v) in seen
+                .iter_mut()
+                .zip([up, up.next_up(), up.next_up().next_up()])
+            {
+                *c += usize::from(eq == v);
+            }
+        }
+    }
+    assert!(seen.iter().all(|&c| c > 0), "{seen:?}");
+}
+
+#[test]
+fn flag_search_on_tied_duplicate_and_degenerate_domains() {
+    let mut rng = Rng(11);
+    // inputs on a coarse grid (many ties at every split, like the zero fractions) with duplicate
+    // rows (replicate seeds), two constant inputs
+    let (n, p) = (300, 7);
+    let mut pts = vec![0.0; n * p];
+    for r in 0..n {
+        let src = if r % 3 == 2 { r - 1 } else { r }; // every third row repeats the one before
+        for i in 0..p {
+            pts[r * p + i] = if src != r {
+                pts[src * p + i]
+            } else if i < 2 {
+                1.5
+            } else {
+                (rng.uniform() * 4.0).floor() * 0.5
+            };
+        }
+    }
+    let mut x = Vec::new();
+    for q in 0..4000 {
+        let r = q % n;
+        let s = [0.0, 0.2, 0.5, 1.0, 3.0][q % 5];
+        x.extend(pts[r * p..(r + 1) * p].iter().map(|v| v + s * rng.normal()));
+    }
+    for threshold in [0.0, 0.4, 1.0, 2.5] {
+        let ix = DomainIndex::new(
+            &pts,
+            [n, p],
+            &vec![0.0; p],
+            &vec![1.0; p],
+            &vec![-1e9; p],
+            &vec![1e9; p],
+            threshold,
+        )
+        .expect("valid domain");
+        let d = assert_flags_match(&ix, &x);
+        let want: Vec<bool> = x
+            .chunks_exact(p)
+            .map(|z| brute(&pts, p, z) <= threshold)
+            .collect();
+        // brute force sums in another order: it may differ only within rounding of the threshold
+        let (_, ins) = ix.inside(&x).expect("inside");
+        for (q, (&a, &b)) in ins.iter().zip(&want).enumerate() {
+            assert!(a == b || (d[q] - threshold).abs() < 1e-12, "row {q}");
+        }
+        let k = ins.iter().filter(|&&b| b).count();
+        if threshold == 0.0 {
+            assert_eq!(k, 800, "the 800 unperturbed rows are training rows");
+        } else {
+            assert!(k > 800 && k < 4000, "{k} inside at {threshold}");
+        }
+    }
+    // one training row, and infinite range bounds with infinite and NaN inputs
+    let one = DomainIndex::new(
+        &[0.5, 0.5],
+        [1, 2],
+        &[0.0, 0.0],
+        &[1.0, 1.0],
+        &[f64::NEG_INFINITY; 2],
+        &[f64::INFINITY; 2],
+        f64::INFINITY,
+    )
+    .expect("one row");
+    let x = [
+        0.5,
+        0.5,
+        3.0,
+        -7.0,
+        f64::INFINITY,
+        0.0,
+        f64::NAN,
+        0.0,
+        1e308,
+        -1e308,
+    ];
+    let d = assert_flags_match(&one, &x);
+    let (_, ins) = one.inside(&x).expect("inside");
+    assert_eq!(ins, [true, true, true, false, true]);
+    assert!(d[2] == f64::INFINITY && d[3].is_nan());
+}

@@ -2,7 +2,7 @@
 //! Jacobi), the rows projected onto the kept axes, split into leaves of at most [`LANES`] rows,
 //! stored column-wise with their centres and radii.
 
-use super::{project, DomainIndex, LANES, RANK_TOL};
+use super::{project, DomainIndex, FlagTree, LANES, RANK_TOL};
 use crate::EvalError;
 
 /// Eigen-decomposition of a symmetric n x n matrix (row-major) by cyclic Jacobi rotations:
@@ -216,12 +216,15 @@ impl DomainIndex {
             .zip(hi)
             .map(|(l, h)| 1e-9 + 1e-9 * (h - l).abs())
             .collect();
+        let lo_tol: Vec<f64> = lo.iter().zip(&tol).map(|(l, t)| l - t).collect();
+        let hi_tol: Vec<f64> = hi.iter().zip(&tol).map(|(h, t)| h + t).collect();
+        let flag = FlagTree::new(points, p, &lo_tol, &hi_tol, mean, scale, threshold);
         Ok(DomainIndex {
             p,
             k,
             n,
-            lo_tol: lo.iter().zip(&tol).map(|(l, t)| l - t).collect(),
-            hi_tol: hi.iter().zip(&tol).map(|(h, t)| h + t).collect(),
+            lo_tol,
+            hi_tol,
             mean: mean.to_vec(),
             scale: scale.to_vec(),
             threshold,
@@ -234,6 +237,7 @@ impl DomainIndex {
             radius,
             leaves,
             reach,
+            flag,
         })
     }
 }

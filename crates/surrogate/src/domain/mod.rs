@@ -21,16 +21,28 @@
 //!   decide which rows are looked at, never the value (a row is skipped only if its bound, less
 //!   [`MARGIN`], exceeds the best — rounding cannot drop the true nearest one).
 //!
+//! The flag alone ([`DomainIndex::inside`], what every `predict` asks) has a search of its own
+//! (`flag.rs`): a k-d tree over the standardised training rows in the input space, descended to
+//! one leaf of LANES rows whose exact distances are one vector pass, which settles most rows;
+//! the rest are searched depth first with cell and leaf-box bounds. It gives `check`'s verdict
+//! bit for bit (the same exact distances, `sqrt(e) <= threshold` tested exactly).
+//!
 //! Rows are independent (no operation mixes rows) and are computed by the same IEEE operations
 //! (no FMA), so results are bit-identical for any thread count and chunking, and for every
 //! [`Kernel`] the search is compiled for.
 //!
 //! Files: `mod.rs` the index and its public calls (one [`DomainIndex`], checks in parallel
-//! chunks), `build.rs` its construction (axes, leaves), `search.rs` the per-row search.
+//! chunks), `build.rs` its construction (axes, leaves), `search.rs` the per-row nearest
+//! search, `flag.rs` the flag-only search.
 
 mod build;
+mod flag;
 mod search;
 
+pub use flag::FlagStats;
+#[cfg(target_arch = "x86_64")]
+use flag::{flag_rows_avx2, flag_rows_avx512};
+use flag::{flag_rows_generic, FlagTree};
 use search::{project, rows_generic};
 #[cfg(target_arch = "x86_64")]
 use search::{rows_avx2, rows_avx512};
@@ -109,6 +121,8 @@ pub struct DomainIndex {
     leaves: usize,
     /// Largest norm of a projected row or centre (scales the rounding margin).
     reach: f64,
+    /// The k-d tree of the flag-only search ([`inside`](Self::inside)).
+    flag: FlagTree,
 }
 
 impl DomainIndex {
@@ -168,7 +182,7 @@ impl DomainIndex {
         };
         let p = self.p;
         let run = |xc: &[f64], ir: &mut [bool], d: &mut [f64], ins: &mut [bool], w: &mut [f64]| {
-            self.rows(kernel, xc, ir, d, None, false);
+            self.rows(kernel, xc, ir, d, None);
             for ((&r, &dist), (i, wv)) in ir.iter().zip(d.iter()).zip(ins.iter_mut().zip(w)) {
                 *i = r && dist <= self.threshold;
                 *wv = if self.threshold > 0.0 {
@@ -204,10 +218,12 @@ impl DomainIndex {
 
     /// Only the flags of [`check`](Self::check): `(in_range, inside)` per row, the same values
     /// as `check(x)` gives (tested), with the widest kernel, in parallel on the current rayon
-    /// pool. Faster, because the search need not find the nearest row: it prunes everything
-    /// farther than the threshold and stops at the first training row within it. For callers
-    /// that use only the flag (`PortableModel.predict`'s warning); the distance and the widening
-    /// need [`check`](Self::check).
+    /// pool. Faster, because the search need not find the nearest row: a k-d tree (module
+    /// `flag`) settles most rows with one descent and one leaf of exact distances, skips cells
+    /// farther than the threshold and stops at the first training row within it; a row out of
+    /// range is not searched (it is outside whatever its distance). For callers that use only the
+    /// flag (`PortableModel.predict`'s warning); the distance and the widening need
+    /// [`check`](Self::check).
     pub fn inside(&self, x: &[f64]) -> Result<(Vec<bool>, Vec<bool>), EvalError> {
         self.inside_with(Kernel::best(), true, x)
     }
@@ -226,12 +242,13 @@ impl DomainIndex {
         let mut in_range = vec![false; n];
         let mut inside = vec![false; n];
         let p = self.p;
-        let run = |xc: &[f64], ir: &mut [bool], ins: &mut [bool]| {
-            let mut d = vec![0.0; ir.len()];
-            self.rows(kernel, xc, ir, &mut d, None, true);
-            for ((i, &r), &dist) in ins.iter_mut().zip(ir.iter()).zip(&d) {
-                *i = r && dist <= self.threshold;
-            }
+        let run = |xc: &[f64], ir: &mut [bool], ins: &mut [bool]| match kernel {
+            // SAFETY (both arms): `kernel.is_available()` was checked above.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { flag_rows_avx2(self, xc, ir, ins) },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe { flag_rows_avx512(self, xc, ir, ins) },
+            _ => flag_rows_generic(self, xc, ir, ins, None),
         };
         if !parallel || n <= CHUNK_ROWS {
             run(x, &mut in_range, &mut inside);
@@ -244,6 +261,22 @@ impl DomainIndex {
         Ok((in_range, inside))
     }
 
+    /// The flags of [`inside`](Self::inside) (on the calling thread, portable kernel) with the
+    /// work counters of its search.
+    pub fn inside_stats(&self, x: &[f64]) -> Result<(Vec<bool>, Vec<bool>, FlagStats), EvalError> {
+        let n = self.rows_of(x)?;
+        let mut in_range = vec![false; n];
+        let mut inside = vec![false; n];
+        let mut st = FlagStats::default();
+        flag_rows_generic(self, x, &mut in_range, &mut inside, Some(&mut st));
+        Ok((in_range, inside, st))
+    }
+
+    /// Leaves of the flag-only search's k-d tree.
+    pub fn flag_leaves(&self) -> usize {
+        self.flag.leaves()
+    }
+
     /// Nearest distances of the rows of `x` (on the calling thread, widest kernel) with the work
     /// counters of the search: `bounds / points()` per row is the pruning ratio against brute
     /// force (which computes `points()` full distances per row).
@@ -252,11 +285,10 @@ impl DomainIndex {
         let mut ir = vec![false; n];
         let mut d = vec![0.0; n];
         let mut st = SearchStats::default();
-        self.rows(Kernel::Portable, x, &mut ir, &mut d, Some(&mut st), false);
+        self.rows(Kernel::Portable, x, &mut ir, &mut d, Some(&mut st));
         Ok((d, st))
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn rows(
         &self,
         kernel: Kernel,
@@ -264,16 +296,15 @@ impl DomainIndex {
         in_range: &mut [bool],
         dist: &mut [f64],
         stats: Option<&mut SearchStats>,
-        flag_only: bool,
     ) {
         match (kernel, stats) {
-            (_, Some(st)) => rows_generic(self, x, in_range, dist, Some(st), flag_only),
+            (_, Some(st)) => rows_generic(self, x, in_range, dist, Some(st)),
             // SAFETY (both arms): callers only pass kernels with `is_available()` true.
             #[cfg(target_arch = "x86_64")]
-            (Kernel::Avx2, None) => unsafe { rows_avx2(self, x, in_range, dist, flag_only) },
+            (Kernel::Avx2, None) => unsafe { rows_avx2(self, x, in_range, dist) },
             #[cfg(target_arch = "x86_64")]
-            (Kernel::Avx512, None) => unsafe { rows_avx512(self, x, in_range, dist, flag_only) },
-            _ => rows_generic(self, x, in_range, dist, None, flag_only),
+            (Kernel::Avx512, None) => unsafe { rows_avx512(self, x, in_range, dist) },
+            _ => rows_generic(self, x, in_range, dist, None),
         }
     }
 }

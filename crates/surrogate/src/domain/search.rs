@@ -19,26 +19,14 @@ pub(super) fn project(z: &[f64], mu: &[f64], u: &[f64], k: usize, a: &mut [f64])
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-pub(super) fn rows_avx2(
-    ix: &DomainIndex,
-    x: &[f64],
-    ir: &mut [bool],
-    dist: &mut [f64],
-    flag_only: bool,
-) {
-    rows_generic(ix, x, ir, dist, None, flag_only)
+pub(super) fn rows_avx2(ix: &DomainIndex, x: &[f64], ir: &mut [bool], dist: &mut [f64]) {
+    rows_generic(ix, x, ir, dist, None)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-pub(super) fn rows_avx512(
-    ix: &DomainIndex,
-    x: &[f64],
-    ir: &mut [bool],
-    dist: &mut [f64],
-    flag_only: bool,
-) {
-    rows_generic(ix, x, ir, dist, None, flag_only)
+pub(super) fn rows_avx512(ix: &DomainIndex, x: &[f64], ir: &mut [bool], dist: &mut [f64]) {
+    rows_generic(ix, x, ir, dist, None)
 }
 
 /// Exact squared distance sum_i (z_i - t_i)^2, four partial sums (i mod 4) added at the end in a
@@ -128,15 +116,7 @@ pub(super) fn rows_generic(
     in_range: &mut [bool],
     dist: &mut [f64],
     mut stats: Option<&mut SearchStats>,
-    flag_only: bool,
 ) {
-    // flag only: rows farther than the threshold need not be found (the search starts from a
-    // best of cap, a hair above threshold^2, and stops at the first row within the threshold)
-    let cap = if flag_only {
-        ix.threshold * ix.threshold * (1.0 + 1e-15)
-    } else {
-        f64::INFINITY
-    };
     let (p, k) = (ix.p, ix.k);
     let ngroups = ix.leaves.div_ceil(LANES);
     let mut z = vec![0.0f64; p];
@@ -193,19 +173,13 @@ pub(super) fn rows_generic(
                 first = l;
             }
         }
-        let mut best = cap;
+        let mut best = f64::INFINITY;
         let mut visited = 1u64;
         let mut exact = visit_leaf(ix, first, &z, &a, margin, &mut best);
-        let found = |best: f64| flag_only && best < cap && best.sqrt() <= ix.threshold;
-        if !found(best) {
-            for (l, &lb) in lb2.iter().enumerate().take(ix.leaves) {
-                if l != first && lb <= best + margin {
-                    visited += 1;
-                    exact += visit_leaf(ix, l, &z, &a, margin, &mut best);
-                    if found(best) {
-                        break;
-                    }
-                }
+        for (l, &lb) in lb2.iter().enumerate().take(ix.leaves) {
+            if l != first && lb <= best + margin {
+                visited += 1;
+                exact += visit_leaf(ix, l, &z, &a, margin, &mut best);
             }
         }
         *d = best.sqrt();
