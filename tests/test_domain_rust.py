@@ -155,3 +155,42 @@ def test_predict_details_agrees_between_rust_and_numpy(model):
     np.testing.assert_array_equal(out["rust"]["inside_domain"], out["numpy"]["inside_domain"])
     for key in ("porosity", "lower", "upper", "domain_distance"):
         np.testing.assert_allclose(out["rust"][key], out["numpy"][key], rtol=1e-12, atol=1e-12)
+
+
+def test_flag_search_gives_the_exact_verdict_at_the_threshold(model):
+    """Rows on mixtures of two training GSDs placed by bisection where the exact (Rust) distance
+    crosses the threshold, then stepped by a few ulps of the mixing weight: ``flags`` (the k-d tree
+    search) must give ``check``'s verdict on every one, and both verdicts must occur within 1e-12 of
+    the threshold (the boundary is really exercised)."""
+    D = model.domain
+    X = D.points * D.scale + D.mean
+    frac = [k for k, f in enumerate(model.features) if f.startswith("frac_psi")]
+    X[:, frac] = np.maximum(X[:, frac], 0.0)
+    rs = np.random.default_rng(9)
+    i, j = rs.integers(0, len(X), 3000), rs.integers(0, len(X), 3000)
+    mid = 0.5 * X[i] + 0.5 * X[j]
+    far = np.nonzero(D.check(mid, evaluator="rust")["distance"] > D.threshold)[0][:24]
+    assert len(far) >= 8
+    A, B = X[i[far]], X[j[far]]
+
+    def dist(lam):
+        return D.check((1 - lam)[:, None] * A + lam[:, None] * B, evaluator="rust")["distance"]
+
+    lo, hi = np.zeros(len(far)), np.full(len(far), 0.5)  # dist(lo) = 0 <= threshold < dist(hi)
+    for _ in range(60):
+        m = 0.5 * (lo + hi)
+        ok = dist(m) <= D.threshold
+        lo, hi = np.where(ok, m, lo), np.where(ok, hi, m)
+    rows = []
+    for lam in (lo, hi):
+        for s in range(-4, 5):
+            lam_s = lam + s * np.spacing(lam)
+            rows.append((1 - lam_s)[:, None] * A + lam_s[:, None] * B)
+    M = np.vstack(rows)
+    ref = D.check(M, evaluator="rust")
+    near = np.abs(ref["distance"] - D.threshold) <= 1e-12
+    assert ref["in_range"].all() and ref["inside"][near].any() and (~ref["inside"][near]).any()
+    for threads in (1, 2):
+        f = D.flags(M, evaluator="rust", threads=threads)
+        np.testing.assert_array_equal(f["inside"], ref["inside"])
+        np.testing.assert_array_equal(f["in_range"], ref["in_range"])
