@@ -1,7 +1,8 @@
 //! The flag-only search of a [`DomainIndex`](super::DomainIndex): is some training row within the
-//! threshold of a row? A k-d tree over the standardised training rows in the full input space,
-//! searched depth-first with the cell bounds of Arya & Mount, stopping at the first leaf that holds
-//! a row within the threshold.
+//! threshold of a row? A k-d tree over the standardised training rows in the full input space:
+//! one descent to a leaf of LANES rows and their exact distances in one vector pass; if none is
+//! within the threshold, a depth-first search with the cell bounds of Arya & Mount and each leaf's
+//! box, stopping at the first leaf that holds a row within the threshold.
 //!
 //! Why a second structure: the nearest-row search ([`rows_generic`](super::search)) must find
 //! the minimum, so it projects every row onto the principal axes and bounds every leaf before it
@@ -18,8 +19,10 @@
 //! threshold (the same verdict for every double, sqrt being correctly rounded and monotone). So the
 //! flag equals `check`'s `distance <= threshold` bit for bit, ties at the threshold included
 //! (tested). The cell bounds only decide which leaves are looked at: a cell is skipped when its
-//! bound exceeds `cap = e_max (1 + 1e-9)`, far above the ~1e-14 relative rounding of the bound
-//! (a sum of at most depth + p squares), so no training row with `e <= e_max` is ever skipped.
+//! bound (or a leaf whose box bound) exceeds `cap = e_max (1 + 1e-9)`, far above the ~1e-14
+//! relative rounding of the bounds (sums of at most depth + p squares), so no training row with
+//! `e <= e_max` is ever skipped. Inputs are padded to a multiple of 4 with zeros in the row and in
+//! the leaf blocks: they add exact zeros to the partial sums.
 //!
 //! Identical training rows (replicate seeds of a GSD) are kept once (they have the same `e`).
 
