@@ -158,3 +158,22 @@ def test_examples_dir_is_the_repository_folder():
     assert (examples_dir() / "pour_uniform_small.toml").is_file()
     assert validation.default_examples() == ROOT / "examples"
     assert reproduce.examples_dir is examples_dir and validation.examples_dir is examples_dir
+
+
+def test_the_family_of_a_campaign_row_has_one_home():
+    """A campaign row's GSD family is its design family's kind (design-v3's bimodal_corner counts as
+    bimodal), or ``family`` in a table written before the kind column: learn.campaign_data.row_families,
+    which CampaignData.family and the campaign-skill figure both use; no other module spells the rule."""
+    import pandas as pd
+
+    from gravelbed.learn.campaign_data import row_families
+
+    t = pd.DataFrame({"family": ["lognormal", "bimodal_corner"], "kind": ["lognormal", "bimodal"]})
+    assert row_families(t).tolist() == ["lognormal", "bimodal"]
+    assert row_families(t.drop(columns=["kind"])).tolist() == ["lognormal", "bimodal_corner"]
+    spelled = [
+        p.relative_to(ROOT)
+        for p in sorted((ROOT / "python" / "gravelbed").rglob("*.py"))
+        if '"kind" in ' in p.read_text() and '["family"]' in p.read_text()
+    ]
+    assert spelled == [Path("python/gravelbed/learn/campaign_data.py")]

@@ -16,7 +16,14 @@ import numpy as np
 
 from .features import PROTOCOLS, feature_matrix
 
-__all__ = ["SHIPPED_CAMPAIGN", "SHIPPED_DESIGN", "CampaignData", "CampaignDataError", "load_campaign"]
+__all__ = [
+    "SHIPPED_CAMPAIGN",
+    "SHIPPED_DESIGN",
+    "CampaignData",
+    "CampaignDataError",
+    "load_campaign",
+    "row_families",
+]
 
 #: the campaign table and its design shipped with the package (issue 12): what ``train --campaign`` reads
 SHIPPED_CAMPAIGN = "campaign-v2.parquet"
@@ -91,8 +98,13 @@ def load_campaign(path: str | Path | None = None) -> CampaignData:
     from ..io.hashing import file_sha256
 
     h = file_sha256(p)
-    # the GSD family of a row is its design family's kind: a named family that densifies a corner of
-    # another (design-v3's bimodal_corner) is scored with it
-    fam = ok["kind"] if "kind" in ok else ok["family"]
-    return CampaignData(ok, y, ok["point_id"].astype(str).to_numpy(), fam.astype(str).to_numpy(),
-                        str(p), h, meta)  # fmt: skip
+    return CampaignData(ok, y, ok["point_id"].astype(str).to_numpy(), row_families(ok), str(p), h, meta)
+
+
+def row_families(table: Any) -> np.ndarray:
+    """The GSD family of every row of a campaign table (str array): its design family's ``kind``, so that a
+    named family that densifies a corner of another (design-v3's ``bimodal_corner``, kind ``bimodal``) is
+    counted and scored with it; a table written before the ``kind`` column existed gives ``family``, which
+    was the kind then. The one home of that rule (:attr:`CampaignData.family`, the campaign-skill figure)."""
+    fam = table["kind"] if "kind" in table else table["family"]
+    return fam.astype(str).to_numpy()

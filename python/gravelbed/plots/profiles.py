@@ -270,9 +270,11 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     """Three panels of a campaign and the sample-level surrogate's held-out predictions: porosity against
     σg of the log-normal beds (by protocol), against the fines fraction of the bimodal mixtures (coloured
     by size ratio d/D), and predicted (``held`` held out) against DEM porosity with interval, per family."""
+    from ..learn.campaign_data import row_families
+
     fig, axs = plt.subplots(1, 3, figsize=(13.5, 4.4))
     ok = table
-    kind = (ok["kind"] if "kind" in ok else ok["family"]).astype(str)  # a named family counts with its kind
+    kind = row_families(ok)  # a named family counts with its kind
     ln = ok[kind == "lognormal"]
     for prot, mk in (("poured", "o"), ("vibrated", "s")):
         s = ln[ln["protocol"] == prot]
@@ -295,7 +297,7 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
     y = ok["porosity"].to_numpy(dtype=float)[rows]
     p = np.asarray(held_out["pred"], float)
     lo, hi = np.asarray(held_out["lower"], float), np.asarray(held_out["upper"], float)
-    fam = kind.to_numpy()[rows]
+    fam = kind[rows]
     for i, f in enumerate(sorted(set(fam))):
         m = fam == f
         axs[2].errorbar(y[m], p[m], yerr=[p[m] - lo[m], hi[m] - p[m]], fmt="o", ms=3, lw=0.5, alpha=0.6,
