@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ...learn.portable import _PORE_EPS
 from .c_sample import sample_c_sources
-from .emit import _c, _c_array, c_header, c_source_head, tie_pair
+from .emit import _c, _c_array, c_ensemble_mean_var, c_header, c_source_head, tie_pair
 from .spec import (
     ERROR_CODES,
     NEGATIVE_TOLERANCE,
@@ -184,15 +184,7 @@ def c_sources(model, header_name: str = "gravelbed_porosity.h", default_location
             "    int j, k, ierr = assemble(nfrac, mfrac, loc, x);",
             "    if (ierr < 0) { *poros = NAN; *halfwidth = NAN; return ierr; }",
             "    hidden(x, th);",
-            "    for (k = 0; k < NMEM; ++k) {",
-            "        s = 0.0;",
-            "        for (j = k * NH; j < (k + 1) * NH; ++j) s += th[j] * B_MEMBER[j];",
-            "        pm[k] = s + D_MEMBER[k];",
-            "    }",
-            "    s = 0.0;",
-            "    for (k = 0; k < NMEM; ++k) s += pm[k];",
-            "    *poros = s / NMEM;",
-            "    for (k = 0; k < NMEM; ++k) var += (pm[k] - *poros) * (pm[k] - *poros);",
+            *c_ensemble_mean_var(),
             "    *halfwidth = Q_INTERVAL * (sqrt(var / NMEM) + TAU);",
             "    return clip(poros, ierr);",
             "}",

@@ -9,7 +9,7 @@ from ...grains.descriptors import PSI_EDGES
 from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
 from ...learn.portable import _PORE_EPS, PortableModel
-from .emit import _c, _c_array, c_header, c_source_head, tie_pair
+from .emit import _c, _c_array, c_ensemble_mean_var, c_header, c_source_head, tie_pair
 from .spec import (
     _NEG_TOL,
     _PCT,
@@ -217,15 +217,7 @@ def sample_c_sources(model: PortableModel, header_name: str, src_path: Path | No
         "        for (i = 0; i < NFEAT; ++i) s += x[i] * A_T[j * NFEAT + i];",
         "        th[j] = tanh(s + C_HID[j]);",
         "    }",
-        "    for (k = 0; k < NMEM; ++k) {",
-        "        s = 0.0;",
-        "        for (j = k * NH; j < (k + 1) * NH; ++j) s += th[j] * B_MEMBER[j];",
-        "        pm[k] = s + D_MEMBER[k];",
-        "    }",
-        "    s = 0.0;",
-        "    for (k = 0; k < NMEM; ++k) s += pm[k];",
-        "    *poros = s / NMEM;",
-        "    for (k = 0; k < NMEM; ++k) var += (pm[k] - *poros) * (pm[k] - *poros);",
+        *c_ensemble_mean_var(),
         "    for (i = 0; i < NFEAT; ++i) z[i] = (x[i] - X_MEAN[i]) / X_SCALE[i];",
         "    for (k = 0; k < NPTS; ++k) {",
         "        d2 = 0.0;",

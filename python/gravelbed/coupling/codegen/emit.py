@@ -1,7 +1,8 @@
 """The one emitter both kinds of generated module are written with: number literals and arrays in each
 language, the frame of the Fortran module and of the C header/source pair (with the key that ties a header
-to its .c), and the Fortran block that returns quiet NaNs with an error code. The routines themselves are
-in :mod:`.fortran`, :mod:`.fortran_sample`, :mod:`.c` and :mod:`.c_sample`."""
+to its .c), the Fortran block that returns quiet NaNs with an error code, and the ensemble's output layer
+(members, mean, spread) that both model kinds evaluate, in each language. The routines themselves are in
+:mod:`.fortran`, :mod:`.fortran_sample`, :mod:`.c` and :mod:`.c_sample`."""
 
 from __future__ import annotations
 
@@ -97,6 +98,30 @@ def fortran_nan_return(condition: str, outputs: list[str], ierr: str | None = No
     ]
 
 
+def fortran_ensemble_mean_var() -> list[str]:
+    """The output layer of the ensemble: member ``k``'s porosity ``pm(k)`` from its ``NH`` hidden units
+    ``th``, their mean ``poros`` and the sum of squared deviations ``var`` (the interval's spread), at
+    routine-body indent; the routine declares ``th``, ``pm``, ``s``, ``var``, ``j`` and ``k``."""
+    return [
+        "    do k = 1, NMEM",
+        "      s = 0.0_dp",
+        "      do j = (k - 1) * NH + 1, k * NH",
+        "        s = s + th(j) * B_MEMBER(j)",
+        "      end do",
+        "      pm(k) = s + D_MEMBER(k)",
+        "    end do",
+        "    s = 0.0_dp",
+        "    do k = 1, NMEM",
+        "      s = s + pm(k)",
+        "    end do",
+        "    poros = s / NMEM",
+        "    var = 0.0_dp",
+        "    do k = 1, NMEM",
+        "      var = var + (pm(k) - poros)**2",
+        "    end do",
+    ]
+
+
 # ------------------------------------------------------------------------------------------ C frame
 
 
@@ -137,6 +162,23 @@ def c_source_head(header_name: str) -> list[str]:
         "",
         "#include <math.h>",
         "",
+    ]
+
+
+def c_ensemble_mean_var() -> list[str]:
+    """The output layer of the ensemble in C: ``pm[k]`` per member from the hidden units ``th``, the mean
+    ``*poros`` and the sum of squared deviations ``var`` (declared 0.0 by the routine, with ``s``, ``j`` and
+    ``k``), at function-body indent."""
+    return [
+        "    for (k = 0; k < NMEM; ++k) {",
+        "        s = 0.0;",
+        "        for (j = k * NH; j < (k + 1) * NH; ++j) s += th[j] * B_MEMBER[j];",
+        "        pm[k] = s + D_MEMBER[k];",
+        "    }",
+        "    s = 0.0;",
+        "    for (k = 0; k < NMEM; ++k) s += pm[k];",
+        "    *poros = s / NMEM;",
+        "    for (k = 0; k < NMEM; ++k) var += (pm[k] - *poros) * (pm[k] - *poros);",
     ]
 
 

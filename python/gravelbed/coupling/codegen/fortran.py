@@ -39,7 +39,14 @@ dispatch to it on the model's ``kind``.
 from __future__ import annotations
 
 from ...learn.portable import _PORE_EPS
-from .emit import FORTRAN_MODULE_END, _f, _f_array, fortran_module_head, fortran_nan_return
+from .emit import (
+    FORTRAN_MODULE_END,
+    _f,
+    _f_array,
+    fortran_ensemble_mean_var,
+    fortran_module_head,
+    fortran_nan_return,
+)
 from .fortran_sample import sample_fortran_source
 from .spec import ERROR_CODES, NEGATIVE_TOLERANCE, _sample, export_spec, header_comment
 
@@ -243,22 +250,7 @@ def fortran_source(model, default_location: float | None = None) -> str:
             f"    call assemble(nfrac, mfrac{', loc' if has_loc else ''}, x, ierr)",
             *fortran_nan_return("ierr < 0", ["poros", "halfwidth"]),
             "    call hidden(x, th)",
-            "    do k = 1, NMEM",
-            "      s = 0.0_dp",
-            "      do j = (k - 1) * NH + 1, k * NH",
-            "        s = s + th(j) * B_MEMBER(j)",
-            "      end do",
-            "      pm(k) = s + D_MEMBER(k)",
-            "    end do",
-            "    s = 0.0_dp",
-            "    do k = 1, NMEM",
-            "      s = s + pm(k)",
-            "    end do",
-            "    poros = s / NMEM",
-            "    var = 0.0_dp",
-            "    do k = 1, NMEM",
-            "      var = var + (pm(k) - poros)**2",
-            "    end do",
+            *fortran_ensemble_mean_var(),
             "    halfwidth = Q_INTERVAL * (sqrt(var / NMEM) + TAU)",
             "    call clip(poros, ierr)",
             "  end subroutine gravelbed_porosity_interval",

@@ -44,7 +44,14 @@ from ...grains.descriptors import PSI_EDGES
 from ...grains.sample import FRACTION_SUM_TOL as GSD_SUM_TOL
 from ...learn.features import DEFAULT_FRICTION
 from ...learn.portable import _PORE_EPS, PortableModel
-from .emit import FORTRAN_MODULE_END, _f, _f_array, fortran_module_head, fortran_nan_return
+from .emit import (
+    FORTRAN_MODULE_END,
+    _f,
+    _f_array,
+    fortran_ensemble_mean_var,
+    fortran_module_head,
+    fortran_nan_return,
+)
 from .spec import (
     _NEG_TOL,
     _PCT,
@@ -297,22 +304,7 @@ def sample_fortran_source(model: PortableModel, src_path: Path | None = None) ->
         "      end do",
         "      th(j) = tanh(s + C_HID(j))",
         "    end do",
-        "    do k = 1, NMEM",
-        "      s = 0.0_dp",
-        "      do j = (k - 1) * NH + 1, k * NH",
-        "        s = s + th(j) * B_MEMBER(j)",
-        "      end do",
-        "      pm(k) = s + D_MEMBER(k)",
-        "    end do",
-        "    s = 0.0_dp",
-        "    do k = 1, NMEM",
-        "      s = s + pm(k)",
-        "    end do",
-        "    poros = s / NMEM",
-        "    var = 0.0_dp",
-        "    do k = 1, NMEM",
-        "      var = var + (pm(k) - poros)**2",
-        "    end do",
+        *fortran_ensemble_mean_var(),
         "    z = (x - X_MEAN) / X_SCALE",
         "    best = -1.0_dp",
         "    do k = 1, NPTS",
