@@ -16,7 +16,14 @@ from .logs import ThermoProgress, engine_banner, parse_loop_times
 from .script import Plan, steps_of
 from .start import initial_state
 
-__all__ = ["run_peer", "peer_provenance", "settle_log"]
+__all__ = [
+    "final_snapshot",
+    "finished_snapshot",
+    "peer_provenance",
+    "report_unsettled",
+    "run_peer",
+    "settle_log",
+]
 
 
 def settle_log(scenario, unsettled) -> list[dict]:
@@ -57,6 +64,47 @@ def peer_provenance(engine: str, scenario, snap, text: str, dt: float, **extra) 
     return prov
 
 
+def finished_snapshot(path: Path, engine: str, fingerprint: str):
+    """The snapshot at ``path`` if it is a finished run of this scenario (``fingerprint``) by ``engine``,
+    else None (missing, unreadable, another engine or scenario): what ``resume=True`` returns at once."""
+    from ...snapshot import Snapshot
+
+    if not path.exists():
+        return None
+    try:
+        old = Snapshot.load(path)
+        if old.provenance.get("engine") == engine and old.provenance.get("fingerprint") == fingerprint:
+            return old
+    except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
+        pass
+    return None
+
+
+def report_unsettled(
+    scenario, labels, unsettled, progress, engine: str, log_path: Path | None = None
+) -> None:
+    """Each stage that reached ``max_time`` before its kinetic-energy threshold (``unsettled``, stage
+    indices): a :class:`PeerRunError` where the stage sets ``fail_if_unsettled``, else a yellow message."""
+    for i in unsettled:
+        st = scenario.stages[i]
+        msg = f"{labels[i]}: max_time {st.max_time:g} s reached before the kinetic-energy threshold"
+        if getattr(st, "fail_if_unsettled", False):
+            raise PeerRunError(engine, 0, msg, log_path)
+        progress.message(f"[yellow]{msg}")
+
+
+def final_snapshot(scenario, dump_path: Path, dt: float):
+    """The final dump of a peer run read back in the scenario's container (time = step × ``dt``, s), its
+    positions wrapped into a periodic box: the peers remap atoms into it only when they rebuild
+    neighbour lists."""
+    from ...io.dump import read_lammps_dump
+    from ...snapshot import Container
+
+    snap = read_lammps_dump(dump_path, container=Container.from_scenario(scenario.container), dt=dt)
+    snap.positions = wrap_periodic(scenario.container, snap.positions)
+    return snap
+
+
 def run_peer(
     engine: str,
     scenario,
@@ -74,10 +122,8 @@ def run_peer(
     progress, read the dump back into a Snapshot."""
     import json
 
-    from ...io.dump import read_lammps_dump
     from ...progress import NullProgress, planned_time
     from ...scenario import ScenarioError
-    from ...snapshot import Container, Snapshot
 
     problems = scenario.cross_check()
     if problems:
@@ -86,13 +132,8 @@ def run_peer(
     out.mkdir(parents=True, exist_ok=True)
     snap_path = out / scenario.output.snapshot
     fp = scenario.fingerprint()
-    if resume and snap_path.exists():
-        try:
-            old = Snapshot.load(snap_path)
-            if old.provenance.get("engine") == engine and old.provenance.get("fingerprint") == fp:
-                return old
-        except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
-            pass
+    if resume and (old := finished_snapshot(snap_path, engine, fp)) is not None:
+        return old
     progress = progress or NullProgress()
     state = initial_state(scenario, engine)
     dt = scenario.time_step()
@@ -126,15 +167,8 @@ def run_peer(
         raise PeerRunError(
             engine, 0, "\n".join(text.splitlines()[-40:]) + "\n(no final dump written)", log_path
         )
-    for i in tp.unsettled:
-        st = scenario.stages[i]
-        msg = f"{labels[i]}: max_time {st.max_time:g} s reached before the kinetic-energy threshold"
-        if getattr(st, "fail_if_unsettled", False):
-            raise PeerRunError(engine, 0, msg, log_path)
-        progress.message(f"[yellow]{msg}")
-    snap = read_lammps_dump(dump_path, container=Container.from_scenario(scenario.container), dt=dt)
-    # the peers remap atoms into a periodic box only when they rebuild neighbour lists
-    snap.positions = wrap_periodic(scenario.container, snap.positions)
+    report_unsettled(scenario, labels, tp.unsettled, progress, engine, log_path)
+    snap = final_snapshot(scenario, dump_path, dt)
     snap.provenance = peer_provenance(
         engine,
         scenario,

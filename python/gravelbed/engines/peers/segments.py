@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ...io.atomic import atomic_write_text
-from .box import domain_bounds, wrap_periodic
-from .driver import peer_provenance, settle_log
+from .box import domain_bounds
+from .driver import final_snapshot, finished_snapshot, peer_provenance, report_unsettled, settle_log
 from .errors import NoRoomRefused, PeerRunError
 from .launch import mpi_command, run_streaming
 from .logs import ThermoProgress
@@ -198,24 +198,15 @@ def run_segmented(
     final Snapshot (saved in ``outdir``) with every segment's script in its provenance. ``resume=True``
     returns the finished snapshot of the same scenario and engine in ``outdir`` if there is one."""
 
-    from ...io.dump import read_lammps_dump
     from ...progress import NullProgress, planned_time
     from ...scenario import InsertStage
-    from ...snapshot import Container, Snapshot
     from .. import native
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
-    if resume and (out / scenario.output.snapshot).exists():
-        try:
-            old = Snapshot.load(out / scenario.output.snapshot)
-            if (
-                old.provenance.get("engine") == engine
-                and old.provenance.get("fingerprint") == scenario.fingerprint()
-            ):
-                return old
-        except Exception:  # noqa: BLE001 - an unreadable old snapshot just means: run again
-            pass
+    fp = scenario.fingerprint()
+    if resume and (old := finished_snapshot(out / scenario.output.snapshot, engine, fp)) is not None:
+        return old
     progress = progress or NullProgress()
     labels = [scenario.stage_label(i) for i in range(len(scenario.stages))]
     dt = scenario.time_step()
@@ -264,15 +255,8 @@ def run_segmented(
             seg.flush()
     finally:
         progress.finish()
-    for i in tp.unsettled:
-        st = scenario.stages[i]
-        msg = f"{labels[i]}: max_time {st.max_time:g} s reached before the kinetic-energy threshold"
-        if getattr(st, "fail_if_unsettled", False):
-            raise PeerRunError(engine, 0, msg)
-        progress.message(f"[yellow]{msg}")
-    snap = read_lammps_dump(seg.last_dump, container=Container.from_scenario(scenario.container), dt=dt)
-    # the peers remap atoms into a periodic box only when they rebuild neighbour lists
-    snap.positions = wrap_periodic(scenario.container, snap.positions)
+    report_unsettled(scenario, labels, tp.unsettled, progress, engine)
+    snap = final_snapshot(scenario, seg.last_dump, dt)
     text = "".join(seg.texts)
     snap.provenance = peer_provenance(
         engine,
@@ -280,7 +264,7 @@ def run_segmented(
         snap,
         text,
         dt,
-        fingerprint=scenario.fingerprint(),
+        fingerprint=fp,
         settle=settle_log(scenario, tp.unsettled),
         input_script="".join(f"# ===== segment {k} =====\n{s}" for k, s in enumerate(seg.scripts)),
         segments=seg.k,
