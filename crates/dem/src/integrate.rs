@@ -10,10 +10,60 @@ pub const PAR_MIN_LEN: usize = 1024;
 /// Particles per rayon task of the first half kick and drift.
 const BLOCK: usize = 512;
 
-/// First half kick and drift. Returns the largest squared displacement since `x_build`
-/// (infinite when `x_build` does not match the particle count). With periodic axes `per`,
-/// positions are wrapped into the period and displacements are minimum images.
-pub fn initial(p: &mut ParticleSet, dt: f64, x_build: &[[f64; 3]], per: Option<&Periodic>) -> f64 {
+/// The two largest squared displacements of any particles since the last neighbour-list
+/// build, m² (`.0 >= .1`; NaN is ignored, as by `f64::max`). The list stays valid while the
+/// two largest displacements sum to at most the skin: a pair left out of the list was at least
+/// r_i + r_j + skin apart at the build and has closed in by at most d_i + d_j <= d1 + d2 since.
+/// One fast grain (a rattler, a fine falling through the pores of a resting bed) then no longer
+/// triggers a rebuild at skin/2, as the rule "largest displacement > skin/2" does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Top2(pub f64, pub f64);
+
+impl Top2 {
+    /// Nothing moved.
+    pub const ZERO: Top2 = Top2(0.0, 0.0);
+    /// Unknown displacements (forces a rebuild).
+    pub const UNKNOWN: Top2 = Top2(f64::INFINITY, f64::INFINITY);
+
+    /// Note one particle's squared displacement.
+    #[inline(always)]
+    pub fn note(&mut self, d2: f64) {
+        // rarely true in a bed at rest: one well-predicted branch per particle
+        if d2 > self.1 {
+            if d2 > self.0 {
+                self.1 = self.0;
+                self.0 = d2;
+            } else {
+                self.1 = d2;
+            }
+        }
+    }
+
+    /// The two largest of both (the same for any split of the particles).
+    #[inline]
+    pub fn merge(self, o: Top2) -> Top2 {
+        let (hi, lo) = if o.0 > self.0 { (o, self) } else { (self, o) };
+        Top2(hi.0, hi.1.max(lo.0))
+    }
+
+    /// Largest displacement, m.
+    #[inline]
+    pub fn max(self) -> f64 {
+        self.0.sqrt()
+    }
+
+    /// True when the two largest displacements sum to more than `skin` (m): the neighbour
+    /// list may miss a pair that touches, and must be rebuilt.
+    #[inline]
+    pub fn exceeds(self, skin: f64) -> bool {
+        self.0.sqrt() + self.1.sqrt() > skin
+    }
+}
+
+/// First half kick and drift. Returns the two largest squared displacements since `x_build`
+/// ([`Top2::UNKNOWN`] when `x_build` does not match the particle count). With periodic axes
+/// `per`, positions are wrapped into the period and displacements are minimum images.
+pub fn initial(p: &mut ParticleSet, dt: f64, x_build: &[[f64; 3]], per: Option<&Periodic>) -> Top2 {
     let half = 0.5 * dt;
     let n = p.len();
     if x_build.len() != n {
@@ -23,7 +73,7 @@ pub fn initial(p: &mut ParticleSet, dt: f64, x_build: &[[f64; 3]], per: Option<&
                 .with_min_len(PAR_MIN_LEN)
                 .for_each(|x| pb.wrap(x));
         }
-        return if n > 0 { f64::INFINITY } else { 0.0 };
+        return if n > 0 { Top2::UNKNOWN } else { Top2::ZERO };
     }
     let ParticleSet {
         x,
@@ -48,7 +98,7 @@ pub fn initial(p: &mut ParticleSet, dt: f64, x_build: &[[f64; 3]], per: Option<&
                 .zip(torque[lo..hi].iter())
                 .zip(inv_mass[lo..hi].iter().zip(inv_inertia[lo..hi].iter()))
                 .zip(x_build[lo..hi].iter());
-            let mut m = 0.0f64;
+            let mut m = Top2::ZERO;
             for (((xi, vi), wi), (((fi, ti), (&im, &ii)), b)) in xb
                 .iter_mut()
                 .zip(vb.iter_mut())
@@ -70,11 +120,11 @@ pub fn initial(p: &mut ParticleSet, dt: f64, x_build: &[[f64; 3]], per: Option<&
                     let dd = pb.min_image([xi[0] - b[0], xi[1] - b[1], xi[2] - b[2]]);
                     d2 = dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2];
                 }
-                m = m.max(d2);
+                m.note(d2);
             }
             m
         })
-        .reduce(|| 0.0, f64::max)
+        .reduce(|| Top2::ZERO, Top2::merge)
 }
 
 fn kick_drift(p: &mut ParticleSet, dt: f64) {

@@ -7,6 +7,7 @@ use super::{sub, Simulation};
 use crate::config::RollingModel;
 use crate::contact::ContactSettings;
 use crate::error::DemError;
+use crate::integrate::Top2;
 use crate::particles::ParticleSet;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -270,7 +271,7 @@ impl Simulation {
             wall_gap: (self.wall_gap.len() == x.len()).then_some(&self.wall_gap[..]),
             gap_margin: {
                 let dw = sub(off, self.off_build);
-                0.5 * self.s.skin_used + (dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2]).sqrt()
+                self.disp_bound + (dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2]).sqrt()
             },
             avx2: avx2_available(),
             fused,
@@ -306,8 +307,8 @@ impl Simulation {
                 gp.block(b, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
             })
             .reduce(
-                || (0usize, Worst::NONE, usize::MAX, 0.0f64),
-                |a, b| (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.max(b.3)),
+                || (0usize, Worst::NONE, usize::MAX, Top2::ZERO),
+                |a, b| (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.merge(b.3)),
             );
         let lim = self.s.cfg.max_overlap_fraction;
         let over = |w: &Worst| lim.is_some_and(|l| w.overlap > l);

@@ -11,6 +11,7 @@ use crate::contact::{
     self, ContactHistory, ContactInput, ContactSettings, Sphere, ROLL_CDT, ROLL_EPSD, ROLL_NONE,
 };
 use crate::fluid;
+use crate::integrate::Top2;
 use crate::material::MaterialTable;
 use crate::periodic::Periodic;
 use crate::walls::EscapeTest;
@@ -53,7 +54,8 @@ pub(super) struct GatherPass<'a> {
     /// Per particle: smallest distance of its surface from a wall at the last list build
     /// (None when not valid for the current particles), m.
     pub(super) wall_gap: Option<&'a [f64]>,
-    /// Largest possible decrease of that distance since then: skin/2 (particle motion) plus
+    /// Largest possible decrease of that distance since then: the largest particle
+    /// displacement since the build (at most the skin, see [`Top2`]) plus
     /// the wall displacement since the build, m. A particle with gap > margin touches no wall.
     pub(super) gap_margin: f64,
     /// As [`PairPass::avx2`].
@@ -74,8 +76,8 @@ pub(super) struct GatherPass<'a> {
 }
 
 /// (wall contacts, (largest wall overlap / radius, particle), lowest bad particle or MAX,
-/// largest squared displacement since the list build after the fused drift).
-type GatherResult = (usize, Worst, usize, f64);
+/// two largest squared displacements since the list build after the fused drift).
+type GatherResult = (usize, Worst, usize, Top2);
 
 /// This step's state advanced by the next step's first half kick and drift (chunks of
 /// `Simulation::x_next`, `v_next`, `w_next`).
@@ -339,7 +341,7 @@ impl GatherPass<'_> {
         let mut nwc = 0usize;
         let mut worst = Worst::NONE;
         let mut bad = usize::MAX;
-        let mut maxd2 = 0.0f64;
+        let mut maxd2 = Top2::ZERO;
         // equal-length slices indexed by k < m: the compiler drops the bounds checks
         let m = fb.len();
         let (xn, vn, wn) = nx;
@@ -474,7 +476,7 @@ impl GatherPass<'_> {
                     xn[k] = x2;
                     vn[k] = vk;
                     wn[k] = wk;
-                    maxd2 = maxd2.max(d2);
+                    maxd2.note(d2);
                 } else {
                     *vi = vk;
                     *wi = wk;

@@ -262,6 +262,7 @@ impl Simulation {
                 });
         }
         self.s.x_build.clone_from(&self.s.particles.x);
+        self.disp_bound = 0.0;
         self.off_build = self.wall_offset();
         let ob = self.off_build;
         let walls = &self.walls;

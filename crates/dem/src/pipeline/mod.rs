@@ -2,8 +2,9 @@
 //!
 //! 1. half kick and drift of every particle (velocity Verlet, [`integrate::initial`]);
 //! 2. walls moved to the new time (vibration);
-//! 3. neighbour list rebuilt when a particle moved more than skin/2 since the last build
-//!    (contact histories carried over to the new list);
+//! 3. neighbour list rebuilt when the two largest particle displacements since the last build
+//!    sum to more than the skin ([`integrate::Top2`]; contact histories carried over to the new
+//!    list);
 //! 4. forces: each particle pair once (parallel over pairs, into a per-pair buffer), then per
 //!    particle in a fixed order: body forces (gravity, buoyancy, drag), own pairs, reverse pairs,
 //!    walls — so results are bit-identical for any number of threads;
@@ -21,13 +22,14 @@
 //! chosen at run time (the same IEEE operations in the same order, hence the same bits). Without
 //! rolling history the pair law runs on lanes of four touching pairs (`pair_lanes`: each lane
 //! the scalar law's operations, branches as selects), 4 pairs per instruction in the AVX2 build.
-//! The wall loop skips particles that were farther than skin/2 plus the wall displacement from
-//! every wall at the last list build and hold no wall history.
+//! The wall loop skips particles that were farther than the largest displacement since the
+//! last list build plus the wall displacement from every wall at that build and hold no wall
+//! history.
 //!
 //! Default Verlet skin: 0.5 x the smallest radius present. The skin is an absolute distance, so
 //! tying it to the small grains keeps the pair count of large grains low at size ratio 1:50
 //! while the list still lasts several steps (a grain moves ~v dt per step, ~0.1 mm at 1 m/s and
-//! dt = 1e-4 s, against skin/2 = 1 mm for 4 mm grains). 0.5 beat 0.3 (the earlier default) by
+//! dt = 1e-4 s, against skin = 2 mm for 4 mm grains). 0.5 beat 0.3 (the earlier default) by
 //! 3-7 % of the instructions on the three peer-benchmark pours (fewer builds for a few more
 //! pairs); 0.7 and 1.0 were no better overall (benchmarks/README.md).
 //!
@@ -51,7 +53,7 @@ pub use state::{PhaseSeconds, Stats};
 
 use crate::config::{RollingModel, SimConfig, Vibration};
 use crate::error::DemError;
-use crate::integrate;
+use crate::integrate::{self, Top2};
 use crate::material::{rayleigh_time, MaterialTable};
 use crate::neighbors::{NeighborGrid, PairList};
 use crate::particles::ParticleSet;
@@ -100,12 +102,16 @@ pub struct Simulation {
     wall_mask: Vec<u8>,
     /// Per particle, distance of its surface from the nearest wall at the last neighbour-list
     /// build (`x_build`, walls at `off_build`), m. Between builds a particle moves at most
-    /// skin/2, so with the wall displacement since the build this bounds its wall distance
-    /// from below and lets the wall loop skip particles far from every wall. Empty (no
-    /// skipping) until the first build after a restore or an insertion.
+    /// `disp_bound`, so with the wall displacement since the build this bounds its wall
+    /// distance from below and lets the wall loop skip particles far from every wall. Empty
+    /// (no skipping) until the first build after a restore or an insertion.
     wall_gap: Vec<f64>,
     /// Wall offset at the last neighbour-list build, m.
     off_build: [f64; 3],
+    /// Largest displacement of any particle since the last list build at the current
+    /// positions, m (0 right after a build; infinite while unknown): the particle part of the
+    /// wall-loop skip margin. Tighter than the bound the trigger allows (the skin).
+    disp_bound: f64,
     /// Positions, velocities and angular velocities after the next step's first half kick and
     /// drift, prepared by the force pass of the step before within one `run` (see
     /// `compute_forces`); valid while `next_maxd2` is Some (their largest squared displacement
@@ -113,7 +119,7 @@ pub struct Simulation {
     x_next: Vec<[f64; 3]>,
     v_next: Vec<[f64; 3]>,
     w_next: Vec<[f64; 3]>,
-    next_maxd2: Option<f64>,
+    next_maxd2: Option<Top2>,
     /// Id of the first grain added since the forces were last valid (None: none added in this
     /// process, e.g. after a restore; then every grain counts as added); see
     /// `insertion_overlap`.
@@ -209,6 +215,7 @@ impl Simulation {
             wall_mask: Vec::new(),
             wall_gap: Vec::new(),
             off_build: [0.0; 3],
+            disp_bound: f64::INFINITY,
             x_next: Vec::new(),
             v_next: Vec::new(),
             w_next: Vec::new(),
@@ -347,10 +354,10 @@ impl Simulation {
             ),
         };
         self.s.step += 1;
-        let half_skin = 0.5 * self.s.skin_used;
         let t1 = Instant::now();
         self.seconds.integrate += (t1 - t0).as_secs_f64();
-        if self.s.needs_rebuild || maxd2 > half_skin * half_skin {
+        self.disp_bound = maxd2.max();
+        if self.s.needs_rebuild || maxd2.exceeds(self.s.skin_used) {
             self.rebuild();
         }
         let t2 = Instant::now();
