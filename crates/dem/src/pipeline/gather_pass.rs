@@ -254,11 +254,16 @@ impl GatherPass<'_> {
         let mut touching = 0usize;
         let mut worst = 0.0f64;
         let mut worst_sev = 0.0f64;
-        for (wk, (w, h)) in self.walls.iter().zip(wh.iter_mut()).enumerate() {
+        // only the candidate walls, in wall order (the order of the force sums): a loop over
+        // all walls tested each bit (~12 instructions per wall, ~60 per visited grain of a box)
+        let mut rest = cand;
+        while rest != 0 {
+            let wk = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            let (Some(w), Some(h)) = (self.walls.get(wk), wh.get_mut(wk)) else {
+                break; // bits past the last wall (cand = u8::MAX for a non-box container)
+            };
             let bit = 1u8 << wk;
-            if cand & bit == 0 {
-                continue;
-            }
             match w.contact(xr, ri) {
                 None => {
                     if *mask & bit != 0 {
