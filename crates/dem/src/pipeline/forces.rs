@@ -208,6 +208,7 @@ impl Simulation {
             mass,
             material,
             partners,
+            pair_i: &self.pair_i,
             offsets,
             rows,
             n,

@@ -34,6 +34,8 @@ pub(super) struct PairPass<'a> {
     pub(super) mass: &'a [f64],
     pub(super) material: &'a [u32],
     pub(super) partners: &'a [u32],
+    /// Owner of each pair (the owner index of the list).
+    pub(super) pair_i: &'a [u32],
     pub(super) offsets: &'a [usize],
     pub(super) rows: usize,
     pub(super) n: usize,
@@ -59,8 +61,8 @@ thread_local! {
 
 impl PairPass<'_> {
     /// Pair forces for owners `lo..hi`: force and torque on i summed in row order into
-    /// `fb`/`tb` (indexed i - lo; written only for rows with partners, the others are left
-    /// as they were), j's share into `outs`; returns (touching pairs, the worst contacts by
+    /// `fb`/`tb` (indexed i - lo; meaningful only for rows with partners, the others are left
+    /// as they were or zeroed), j's share into `outs`; returns (touching pairs, the worst contacts by
     /// pair index).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn block(
@@ -169,6 +171,7 @@ impl PairPass<'_> {
             mass,
             material,
             partners,
+            pair_i,
             offsets,
             rows,
             n,
@@ -183,6 +186,7 @@ impl PairPass<'_> {
         } else {
             Periodic::NONE
         };
+        assert!(pair_i.len() == partners.len());
         let inp = LawInputs {
             v,
             omega,
@@ -208,60 +212,74 @@ impl PairPass<'_> {
         // to rayon (no work can be stolen onto this thread while the reference lives).
         let q: &mut Queue = unsafe { &mut *QUEUE_OF_THREAD.with(|c| c.get()) };
         q.len = 0;
-        {
-            // rows without partners are skipped, as in block_impl
-            for i in lo..hi.min(rows) {
-                let (k0, k1) = (offsets[i], offsets[i + 1]);
-                if k0 == k1 {
-                    continue;
+        let hi_r = hi.min(rows);
+        // every row of the block starts from +0.0 (the queue adds each row's forces in pair
+        // order, as block_impl; rows without partners are ignored by the gather pass)
+        fb[..hi_r.saturating_sub(lo)].fill([0.0; 3]);
+        tb[..hi_r.saturating_sub(lo)].fill([0.0; 3]);
+        // The reach test, one flat loop over the block's pairs with the owner from the owner
+        // index, fills the queue until it is full, then the queue is evaluated. No branch in it
+        // depends on the pair: every pair is written to the next queue slot, which advances only
+        // for a touching pair, and every pair's force is zeroed (a touching pair's is written
+        // by the flush). In a dense bed about half the listed pairs touch, in no pattern a
+        // predictor can learn: the branch on the reach test and the ends of the owner rows
+        // (a nested loop) were mispredicted ~1.3 times per touching pair (callgrind
+        // --branch-sim), ~15-20 cycles each. The fill loop holds no flush (inlined there, the
+        // lane law made LLVM keep the loop's pointers and counters on the stack).
+        let end = offsets[hi_r.max(lo.min(rows))];
+        let mut k = base;
+        loop {
+            let mut s = q.len;
+            while k < end && s < QUEUE {
+                // SAFETY: base <= k < end <= partners.len() == pair_i.len(); partners and
+                // owners are indices of particles (< n), checked when the list is built and
+                // when a checkpoint is restored; kb < outs.len() == hs.len() (asserted above).
+                let (i, j) = unsafe {
+                    (
+                        *pair_i.get_unchecked(k) as usize,
+                        *partners.get_unchecked(k) as usize,
+                    )
+                };
+                debug_assert!(i < n && j < n && (lo..hi_r).contains(&i));
+                let (xi, ri) = unsafe { (*x.get_unchecked(i), *radius.get_unchecked(i)) };
+                let (xj, rj) = unsafe { (*x.get_unchecked(j), *radius.get_unchecked(j)) };
+                let d = if PER {
+                    pbox.min_image(sub(xi, xj))
+                } else {
+                    sub(xi, xj)
+                };
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                let radsum = ri + rj;
+                let kb = k - base;
+                k += 1;
+                debug_assert!(kb < outs.len() && kb < hs.len());
+                let touch = r2 < radsum * radsum;
+                unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
+                // a pair out of reach loses its history: the bits are kept or cleared with a
+                // mask (a branch on `!touch && set` was compiled as a branch on `touch`); the
+                // same values as `if vec_is_set(h) { *h = [0.0; 3] }` for a pair out of reach
+                let h = unsafe { hs.get_unchecked_mut(kb) };
+                let hv = *h;
+                let set = vec_is_set(&hv);
+                let keep = u64::from(!touch & set).wrapping_sub(1);
+                *h = hv.map(|c| f64::from_bits(c.to_bits() & keep));
+                // SAFETY: s < QUEUE (the loop condition).
+                unsafe {
+                    *q.k.get_unchecked_mut(s) = kb as u32;
+                    *q.i.get_unchecked_mut(s) = i as u32;
+                    *q.j.get_unchecked_mut(s) = j as u32;
+                    *q.d[0].get_unchecked_mut(s) = d[0];
+                    *q.d[1].get_unchecked_mut(s) = d[1];
+                    *q.d[2].get_unchecked_mut(s) = d[2];
+                    *q.r2.get_unchecked_mut(s) = r2;
                 }
-                // the queue adds this row's forces in pair order (+0.0 plus each, as block_impl)
-                fb[i - lo] = [0.0; 3];
-                tb[i - lo] = [0.0; 3];
-                let (xi, ri) = (x[i], radius[i]);
-                for (k, &j) in (k0..k1).zip(partners[k0..k1].iter()) {
-                    // SAFETY: partners are indices of particles (< n), checked when the
-                    // list is built and when a checkpoint is restored.
-                    let j = j as usize;
-                    debug_assert!(j < n);
-                    let xj = unsafe { *x.get_unchecked(j) };
-                    let rj = unsafe { *radius.get_unchecked(j) };
-                    let d = if PER {
-                        pbox.min_image(sub(xi, xj))
-                    } else {
-                        sub(xi, xj)
-                    };
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    let radsum = ri + rj;
-                    let kb = k - base;
-                    debug_assert!(kb < outs.len() && kb < hs.len());
-                    if r2 >= radsum * radsum {
-                        // SAFETY: kb < outs.len() == hs.len() (the block's pairs).
-                        unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
-                        let h = unsafe { hs.get_unchecked_mut(kb) };
-                        if vec_is_set(h) {
-                            *h = [0.0; 3];
-                        }
-                        continue;
-                    }
-                    if q.len == QUEUE {
-                        nc += q.flush::<ROLL, UPDATE>(&inp, lo, base, fb, tb, outs, hs, &mut worst);
-                    }
-                    let s = q.len;
-                    // SAFETY: s < QUEUE (flushed when full).
-                    unsafe {
-                        *q.k.get_unchecked_mut(s) = kb as u32;
-                        *q.i.get_unchecked_mut(s) = i as u32;
-                        *q.j.get_unchecked_mut(s) = j as u32;
-                        *q.d[0].get_unchecked_mut(s) = d[0];
-                        *q.d[1].get_unchecked_mut(s) = d[1];
-                        *q.d[2].get_unchecked_mut(s) = d[2];
-                        *q.r2.get_unchecked_mut(s) = r2;
-                    }
-                    q.len = s + 1;
-                }
+                s += usize::from(touch);
             }
+            q.len = s;
             nc += q.flush::<ROLL, UPDATE>(&inp, lo, base, fb, tb, outs, hs, &mut worst);
+            if k >= end {
+                break;
+            }
         }
         (nc, worst)
     }

@@ -106,6 +106,9 @@ fn bits(o: &Out) -> Vec<u64> {
 fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2: bool) -> Out {
     let n = b.x.len();
     let np = b.partners.len();
+    let owners: Vec<u32> = (0..n)
+        .flat_map(|i| std::iter::repeat_n(i as u32, b.offsets[i + 1] - b.offsets[i]))
+        .collect();
     let pass = PairPass {
         x: &b.x,
         v: &b.v,
@@ -114,6 +117,7 @@ fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2
         mass: &b.mass,
         material: &b.material,
         partners: &b.partners,
+        pair_i: &owners,
         offsets: &b.offsets,
         rows: n,
         n,
@@ -154,6 +158,14 @@ fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2
     } else {
         pass.block(0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr)
     };
+    // rows without partners: not the pass's output (the gather pass ignores them; the lane
+    // pass zeroes them, the pair-by-pair pass leaves them)
+    for i in 0..n {
+        if b.offsets[i] == b.offsets[i + 1] {
+            fb[i] = [0.0; 3];
+            tb[i] = [0.0; 3];
+        }
+    }
     let o = outs
         .iter()
         .map(|p| [p.fi[0], p.fi[1], p.fi[2], p.tj[0], p.tj[1], p.tj[2]])
