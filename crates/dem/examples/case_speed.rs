@@ -4,9 +4,11 @@
 //! `case_speed prep CASE SCALE STEPS CK` — build the start state as peers.py does (coarse grains
 //! then fines by random sequential insertion, seed 7), run STEPS steps on 2 threads, write the
 //! checkpoint CK.
-//! `case_speed run CK STEPS THREADS` — restore CK, run STEPS steps (the part to profile:
-//! `measured`), print particle-steps/s, builds, pairs and a hash of the final state in id order
-//! (equal hashes = bit-identical results).
+//! `case_speed run CK STEPS THREADS [WARM]` — restore CK, run WARM steps (default 0, not
+//! measured: until the first list build after a restore the wall loop cannot skip grains far
+//! from the walls, so a window that starts at a restore over-weights the walls), then STEPS
+//! steps (the part to profile: `measured`), print particle-steps/s, builds, pairs and a hash of
+//! the final state in id order (equal hashes = bit-identical results).
 //! `GB_SKIN_FRAC=1.0` (prep): skin = 1.0 x the smallest radius instead of the engine's default.
 //! `GB_EPSD=1` (prep): epsd rolling resistance (mu_r 0.1, damping 0.3).
 //! SCALE multiplies the number of coarse grains (box side scaled by sqrt(SCALE), same depth).
@@ -174,7 +176,11 @@ fn main() {
     let ck: String = arg(2, String::from("case.ck"));
     let steps: u64 = arg(3, 1000);
     let threads: usize = arg(4, 1);
+    let warm: u64 = arg(5, 0);
     let mut sim = Simulation::restore(&std::fs::read(&ck).unwrap()).unwrap();
+    if warm > 0 {
+        pool(threads).install(|| sim.run(warm)).unwrap();
+    }
     let b0 = sim.stats().neighbor_builds;
     let t = Instant::now();
     pool(threads).install(|| measured(&mut sim, steps));
