@@ -26,8 +26,8 @@ __all__ = [
 ]
 
 #: the campaign table and its design shipped with the package (issue 12): what ``train --campaign`` reads
-SHIPPED_CAMPAIGN = "campaign-v2.parquet"
-SHIPPED_DESIGN = "design-v2.toml"
+SHIPPED_CAMPAIGN = "campaign-v3.parquet"
+SHIPPED_DESIGN = "design-v3.toml"
 
 _REQUIRED = ["packing_id", "point_id", "family", "status", "porosity", "friction", "protocol", "d10_rel",
              "d16_rel", "d84_rel", "d90_rel", "fw_sorting_phi", "fw_skewness", "fines_lt_d50_10"]  # fmt: skip
