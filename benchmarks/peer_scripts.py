@@ -26,6 +26,26 @@ def _walls_liggghts(case: Case) -> list[str]:
     ]
 
 
+def _integration(case: Case) -> list[str]:
+    """Time step, integrator and gravity: the same lines in both decks."""
+    return [
+        f"timestep {case.dt!r}",
+        "fix integr all nve/sphere",
+        "fix grav all gravity 9.81 vector 0.0 0.0 -1.0",
+    ]
+
+
+def _run(case: Case) -> list[str]:
+    """Thermo output and the runs (``run 0`` keeps set-up out of the measured loop), as in both decks."""
+    return [
+        "thermo_style custom step atoms ke",
+        f"thermo {case.steps}",
+        "thermo_modify lost error norm no",
+        "run 0",
+        f"run {case.steps}",
+    ]
+
+
 def _rep(x: float, n: int) -> str:
     return " ".join([repr(float(x))] * n)
 
@@ -49,15 +69,9 @@ def liggghts_script(case: Case, nt: int, skin: float, proc: tuple[int, int, int]
         f"fix m4 all property/global coefficientFriction peratomtypepair {nt} " + _rep(mu, nt * nt),
         "pair_style gran model hertz tangential history",
         "pair_coeff * *",
-        f"timestep {case.dt!r}",
-        "fix integr all nve/sphere",
-        "fix grav all gravity 9.81 vector 0.0 0.0 -1.0",
+        *_integration(case),
         *_walls_liggghts(case),
-        "thermo_style custom step atoms ke",
-        f"thermo {case.steps}",
-        "thermo_modify lost error norm no",
-        "run 0",
-        f"run {case.steps}",
+        *_run(case),
     ]
     return "\n".join(lines) + "\n"
 
@@ -82,16 +96,10 @@ def lammps_script(case: Case, nt: int, skin: float, proc: tuple[int, int, int], 
         "neigh_modify delay 0",
         "pair_style granular",
         f"pair_coeff * * {co}",
-        f"timestep {case.dt!r}",
-        "fix integr all nve/sphere",
-        "fix grav all gravity 9.81 vector 0.0 0.0 -1.0",
+        *_integration(case),
         f"fix wx all wall/gran granular {co} xplane 0.0 {case.box[0]!r}",
         f"fix wy all wall/gran granular {co} yplane 0.0 {case.box[1]!r}",
         f"fix wz all wall/gran granular {co} zplane 0.0 NULL",
-        "thermo_style custom step atoms ke",
-        f"thermo {case.steps}",
-        "thermo_modify lost error norm no",
-        "run 0",
-        f"run {case.steps}",
+        *_run(case),
     ]
     return "\n".join(lines) + "\n"
