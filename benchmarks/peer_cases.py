@@ -101,6 +101,22 @@ CASES["mixture_pour"] = Case(
     1e-5,
     40000,
 )
+# a single-size pour from the start state to rest: the grains fall, compact and come to rest by step
+# ~16 000 (native kinetic energy 1.7e-2 J after 4000 steps, 3.6e-7 J after 12 000, 7e-10 J after 20 000),
+# so a third of the steps are the dense, resting phase; 1400 grains, where the second thread helps least
+# (issue 13); not in the default set: --cases uniform_pour
+CASES["uniform_pour"] = Case(
+    "uniform_pour",
+    "whole uniform 8 mm pour to rest (1400 grains, 20 000 steps)",
+    0.008,
+    None,
+    0.0,
+    1400,
+    (0.08, 0.08, 0.42),
+    0.3,
+    5e-5,
+    20000,
+)
 DEFAULT_CASES = ("uniform", "binary014", "binary005", "lognormal")
 
 
