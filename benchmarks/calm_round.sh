@@ -4,7 +4,7 @@
 # machine otherwise idle, so the work is split in two:
 #
 #   benchmarks/calm_round.sh prepare      # any time (builds, pours; ~10 min of compiling)
-#   benchmarks/calm_round.sh run OUTDIR   # in the calm window: ~3.5 min on 2 idle cores
+#   benchmarks/calm.sh benchmarks/calm_round.sh run OUTDIR   # in a calm window: ~3.5 min on 2 idle cores
 #
 # `prepare` builds this checkout's `bed_speed` example and Python extension
 # (python/gravelbed/_dem.abi3.so), builds main's `bed_speed` from `git archive` of MAIN (default
