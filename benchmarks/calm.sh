@@ -55,15 +55,19 @@ resume() {
     rm -f "$CALM_FROZEN"
 }
 trap resume EXIT
-trap 'exit 130' INT
-trap 'exit 143' TERM
+# the command runs in the background and is waited for, so that a signal to this script is handled
+# at once (bash defers traps until a foreground command ends) and passed on to the command
+trap '[[ -n ${CHILD:-} ]] && kill -INT "$CHILD" 2> /dev/null; exit 130' INT
+trap '[[ -n ${CHILD:-} ]] && kill -TERM "$CHILD" 2> /dev/null; exit 143' TERM
 
 freeze_once
 (while [[ -e $RUNNING ]]; do freeze_once; sleep 1; done) &
 FREEZER=$!
 echo "calm.sh: stopped $(sort -u "$CALM_FROZEN" | wc -l) processes (list: $CALM_FROZEN); $(uptime)" >&2
 sleep 3
-"$@"
+"$@" &
+CHILD=$!
+wait "$CHILD"
 status=$?
 echo "calm.sh: done; $(uptime)" >&2
 exit $status
