@@ -191,7 +191,8 @@ def _train_campaign(campaign: str, output: Path, select: bool, skill: bool, ense
     console.print(f"campaign: {c['packings']} packings of {c['gsds']} GSDs {c['by_family']}", highlight=False)
     if "selection" in rep:
         _print_frame("model choice (grouped 5-fold CV RMSE)", rep["selection"],
-                     ["candidate", "portable", "rmse", "rmse_over_best_portable"])  # fmt: skip
+                     ["candidate", "portable", "rmse", "rmse_se", "weights", "rmse_over_best_portable",
+                      "chosen"])  # fmt: skip
     if "skill" in rep:
         _print_skill(rep["skill"])
     ch = rep["doc"]["model_card"]["chosen"]

@@ -97,7 +97,7 @@ def train_from_campaign(
     full = {**chosen, "n_ensemble": n_ensemble, "level": level, "cv": n_splits, "random_state": seed}
     metrics: dict[str, Any] = {"label": "held out by grain size distribution (never seen in training)"}
     if "selection" in report:
-        cols = ["candidate", "portable", "rmse", "rmse_over_best_portable"]
+        cols = ["candidate", "portable", "rmse", "rmse_se", "weights", "rmse_over_best_portable", "chosen"]
         metrics["selection"] = _records(report["selection"][cols])
     if skill:
         sk = skill_tables(data, full, formulas, n_splits=n_splits, seed=seed, progress=progress)
@@ -185,7 +185,8 @@ def model_card_markdown(doc: dict[str, Any]) -> str:
                            ["descriptor", "min", "max"])  # fmt: skip
     if "selection" in met:
         lines += ["", "## Model choice (grouped 5-fold CV RMSE of every candidate, K = 3)", ""]
-        lines += _md_table(met["selection"], ["candidate", "portable", "rmse", "rmse_over_best_portable"])
+        cols = ["candidate", "portable", "rmse", "rmse_se", "weights", "rmse_over_best_portable", "chosen"]
+        lines += _md_table(met["selection"], cols)
     names = {"gsd": "Held out by grain size distribution (grouped 5-fold)",
              "gsd_by_family": "Held out by GSD, per family", "family": "Leave one family out",
              "family_by_family": "Leave one family out, per family held out",
