@@ -29,7 +29,8 @@ pub(super) struct GatherPass<'a> {
     pub(super) offsets: &'a [usize],
     pub(super) rows: usize,
     pub(super) rev_offsets: &'a [usize],
-    pub(super) rev_pairs: &'a [u32],
+    /// Reverse entries [pair index, partner] by partner (`Simulation::rev_pairs`).
+    pub(super) rev_pairs: &'a [[u32; 2]],
     pub(super) walls: &'a [crate::walls::WallShape],
     /// The walls as planes (a box container): pre-test of wall contact; None otherwise.
     pub(super) planes: Option<&'a [crate::walls::Plane]>,
@@ -366,11 +367,10 @@ impl GatherPass<'_> {
         // particle, same bits.
         assert!(m <= GATHER_BLOCK);
         let mut far_of = [false; GATHER_BLOCK];
-        // forces without the walls: own pairs, body forces, drag, reverse pairs
+        // forces without the walls: own pairs, body forces, drag
         for k in 0..m {
             let (fi, ti) = (&mut fb[k], &mut tb[k]);
             let (ri, mi, mati) = (rs[k], ms[k], mats[k]);
-            let ro = [rev_off[k], rev_off[k + 1]];
             // own pairs were summed by the pair pass (rows with partners only; +0.0 otherwise,
             // as the sum over an empty row)
             let bc = mi * body_coef[mati as usize];
@@ -384,26 +384,38 @@ impl GatherPass<'_> {
                 f_own[1] + bc * g[1],
                 f_own[2] + bc * g[2],
             ];
-            let mut ta = t_own;
             if let Some(fl) = fluid {
                 let dr = fluid::drag(fl, 2.0 * ri, vb[k]);
                 for d in 0..3 {
                     fa[d] += dr[d];
                 }
             }
-            for &k in &rev_pairs[ro[0]..ro[1]] {
-                // SAFETY: reverse entries are pair indices (< pair_out.len()), built
-                // together with pair_out in build_indices.
-                let o = unsafe { pair_out.get_unchecked(k as usize) };
-                fa[0] -= o.fi[0];
-                fa[1] -= o.fi[1];
-                fa[2] -= o.fi[2];
-                ta[0] += o.tj[0];
-                ta[1] += o.tj[1];
-                ta[2] += o.tj[2];
-            }
             *fi = fa;
-            *ti = ta;
+            *ti = t_own;
+        }
+        // then the reverse pairs: one flat loop over the block's entries, each added to its
+        // partner's sums in memory. Per particle the same sums in the same order as a loop per
+        // particle, which mispredicted its end about once per particle (callgrind
+        // --branch-sim: 0.83 M of a dense 3930-grain window's 2.2 M mispredicted branches).
+        for &[kp, j] in &rev_pairs[rev_off[0]..rev_off[m]] {
+            let t = (j as usize).wrapping_sub(lo);
+            debug_assert!(t < m && (kp as usize) < pair_out.len());
+            // SAFETY: reverse entries are pair indices (< pair_out.len()), built together
+            // with pair_out in build_indices; the entries rev_off[0]..rev_off[m] are those of
+            // the partners lo..hi, so t = j - lo < m = fb.len() = tb.len().
+            let (o, fa, ta) = unsafe {
+                (
+                    pair_out.get_unchecked(kp as usize),
+                    fb.get_unchecked_mut(t),
+                    tb.get_unchecked_mut(t),
+                )
+            };
+            fa[0] -= o.fi[0];
+            fa[1] -= o.fi[1];
+            fa[2] -= o.fi[2];
+            ta[0] += o.tj[0];
+            ta[1] += o.tj[1];
+            ta[2] += o.tj[2];
         }
         // then the walls, added last as before (a loop of its own: with the wall call in the
         // force loop, the force sums lived on the stack for every grain)

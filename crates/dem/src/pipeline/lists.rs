@@ -69,14 +69,14 @@ impl Simulation {
             rev_offsets[i + 1] += rev_offsets[i];
         }
         // every entry is written below (each pair once): no clearing
-        self.rev_pairs.resize(np, 0);
+        self.rev_pairs.resize(np, [0; 2]);
         let mut fill = rev_offsets[..n].to_vec();
         for (k, &j) in partners.iter().enumerate() {
             // SAFETY: j < n = fill.len(); fill[j] < rev_offsets[j + 1] <= np = rev_pairs.len()
             // (each j is counted once per occurrence).
             unsafe {
                 let f = fill.get_unchecked_mut(j as usize);
-                *self.rev_pairs.get_unchecked_mut(*f) = k as u32;
+                *self.rev_pairs.get_unchecked_mut(*f) = [k as u32, j];
                 *f += 1;
             }
         }

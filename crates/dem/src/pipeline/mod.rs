@@ -84,7 +84,10 @@ pub struct Simulation {
     pairs: PairList,
     pair_i: Vec<u32>,
     rev_offsets: Vec<usize>,
-    rev_pairs: Vec<u32>,
+    /// Reverse index: per partner j (rows `rev_offsets[j]..rev_offsets[j + 1]`), its pairs as
+    /// [pair index, j] in pair order (the partner with each entry lets the gather pass run one
+    /// flat loop over a block's entries).
+    rev_pairs: Vec<[u32; 2]>,
     pair_out: Vec<PairForce>,
     /// Owner starts of the pair-pass blocks of the current evaluation (reused buffer).
     block_starts: Vec<usize>,
