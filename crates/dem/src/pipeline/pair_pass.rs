@@ -53,6 +53,26 @@ pub(super) struct PairPass<'a> {
 
 type BlockResult = (usize, Worst);
 
+/// `x`, hidden from the optimiser (no instruction: the value stays in its register), so that
+/// a branch on it is one branch on the value as computed.
+#[inline(always)]
+fn opaque(x: u64) -> u64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let mut x = x;
+        // SAFETY: an empty template (a comment naming the register): reads and writes
+        // nothing, touches no memory, stack or flags.
+        unsafe {
+            std::arch::asm!("/* {0} */", inout(reg) x, options(pure, nomem, nostack, preserves_flags));
+        }
+        x
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        std::hint::black_box(x)
+    }
+}
+
 thread_local! {
     /// Each thread's queue of touching pairs for the lane law ([`PairPass::block_lanes`]).
     static QUEUE_OF_THREAD: std::cell::UnsafeCell<Queue> =
@@ -255,14 +275,16 @@ impl PairPass<'_> {
                 debug_assert!(kb < outs.len() && kb < hs.len());
                 let touch = r2 < radsum * radsum;
                 unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
-                // a pair out of reach loses its history: the bits are kept or cleared with a
-                // mask (a branch on `!touch && set` was compiled as a branch on `touch`); the
-                // same values as `if vec_is_set(h) { *h = [0.0; 3] }` for a pair out of reach
+                // a pair out of reach loses its history (`if vec_is_set(h) { *h = [0.0; 3] }`
+                // there). The branch is on the combined condition, rarely true (a contact that
+                // opened this step), so it is predicted; the condition passes through
+                // `opaque` so that LLVM cannot split it into a branch on `touch` (unpredictable)
+                // and one on `set`, as it did with a plain `if !touch && set`. The bit mask
+                // used instead before (the same values) cost ~19 instructions per pair.
                 let h = unsafe { hs.get_unchecked_mut(kb) };
-                let hv = *h;
-                let set = vec_is_set(&hv);
-                let keep = u64::from(!touch & set).wrapping_sub(1);
-                *h = hv.map(|c| f64::from_bits(c.to_bits() & keep));
+                if opaque(u64::from(!touch & vec_is_set(h))) != 0 {
+                    *h = [0.0; 3];
+                }
                 // SAFETY: s < QUEUE (the loop condition).
                 unsafe {
                     *q.k.get_unchecked_mut(s) = kb as u32;
