@@ -174,7 +174,12 @@ impl Simulation {
         let rows = offsets.len() - 1;
         let n = x.len();
         let mut starts = std::mem::take(&mut self.block_starts);
-        pair_blocks(offsets, rows, n, &mut starts);
+        // the blocks depend only on the list: cut once per list (build_indices empties them),
+        // not in every step (a serial binary search per block, ~10 k instructions and ~250
+        // mispredicted branches per step of a dense 3930-grain bed)
+        if starts.last() != Some(&n) {
+            pair_blocks(offsets, rows, n, &mut starts);
+        }
         let mut blocks = Vec::with_capacity(starts.len());
         {
             let mut rest_f = &mut f[..];

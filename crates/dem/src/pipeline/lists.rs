@@ -27,6 +27,8 @@ impl Simulation {
     pub(super) fn build_indices(&mut self) {
         let n = self.s.particles.len();
         let np = self.pairs.partners.len();
+        // a new list: the pair-pass blocks are cut again at the next force evaluation
+        self.block_starts.clear();
         let offsets = &self.pairs.offsets;
         let rows = offsets.len().saturating_sub(1);
         // owner per pair, in blocks of rows (one rayon task each: the serial fill was ~28

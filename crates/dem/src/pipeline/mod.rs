@@ -89,7 +89,8 @@ pub struct Simulation {
     /// flat loop over a block's entries).
     rev_pairs: Vec<[u32; 2]>,
     pair_out: Vec<PairForce>,
-    /// Owner starts of the pair-pass blocks of the current evaluation (reused buffer).
+    /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
+    /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
