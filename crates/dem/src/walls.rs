@@ -243,6 +243,14 @@ impl EscapeTest {
         }
     }
 
+    /// [`EscapeTest::escaped`] for a sphere known to be inside every wall (the engine's
+    /// particles far from all walls since the last list build): only the open top remains to
+    /// be crossed, so only its bound is tested (the other bounds are walls). Same answer.
+    #[inline(always)]
+    pub fn escaped_inside_walls(&self, x: [f64; 3], r: f64) -> bool {
+        x[2] > self.hi[2] + r
+    }
+
     /// True if the sphere (x in the wall rest frame, r) is outside.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)]

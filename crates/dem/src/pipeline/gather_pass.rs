@@ -366,6 +366,7 @@ impl GatherPass<'_> {
         // (the block's f, torque, v, omega stay in L1 between them). Same operations per
         // particle, same bits.
         assert!(m <= GATHER_BLOCK);
+        let mut far_of = [false; GATHER_BLOCK];
         // forces without the walls: own pairs, body forces, drag
         for k in 0..m {
             let (fi, ti) = (&mut fb[k], &mut tb[k]);
@@ -423,6 +424,7 @@ impl GatherPass<'_> {
             let mut mask = *wmask;
             // far from every wall since the last list build and no wall history: no wall work
             let far = mask == 0 && gaps.is_some_and(|gp| gp[k] > gap_margin);
+            far_of[k] = far;
             if far {
                 continue;
             }
@@ -458,6 +460,7 @@ impl GatherPass<'_> {
             let (fa, ta) = (fb[k], tb[k]);
             let (xi, ri, imi, iii) = (xs[k], rs[k], ims[k], iis[k]);
             let (v_i, w_i) = (*vi, *wi);
+            let far = far_of[k];
             let xr = sub(xi, off);
             {
                 let im = imi * half_dt;
@@ -495,10 +498,12 @@ impl GatherPass<'_> {
                     *vi = vk;
                     *wi = wk;
                 }
-                // every particle gets the full test (the shorter one of the open top alone,
-                // for the particles far from every wall, gave the same answer behind a branch
-                // on that, which mispredicted: 0.19 M times in a dense 3930-grain window)
-                let escaped = escape.escaped(xr, ri);
+                // a particle far from every wall is inside them: only the open top is tested
+                let escaped = if far {
+                    escape.escaped_inside_walls(xr, ri)
+                } else {
+                    escape.escaped(xr, ri)
+                };
                 // NaN or inf anywhere makes the sum non-finite
                 if bad == usize::MAX && (!sum.is_finite() || escaped) {
                     bad = i;
