@@ -27,6 +27,8 @@ impl Simulation {
     pub(super) fn build_indices(&mut self) {
         let n = self.s.particles.len();
         let np = self.pairs.partners.len();
+        // a new list: the pair-pass blocks are cut again at the next force evaluation
+        self.block_starts.clear();
         let offsets = &self.pairs.offsets;
         let rows = offsets.len().saturating_sub(1);
         // owner per pair, in blocks of rows (one rayon task each: the serial fill was ~28
@@ -69,14 +71,14 @@ impl Simulation {
             rev_offsets[i + 1] += rev_offsets[i];
         }
         // every entry is written below (each pair once): no clearing
-        self.rev_pairs.resize(np, 0);
+        self.rev_pairs.resize(np, [0; 2]);
         let mut fill = rev_offsets[..n].to_vec();
         for (k, &j) in partners.iter().enumerate() {
             // SAFETY: j < n = fill.len(); fill[j] < rev_offsets[j + 1] <= np = rev_pairs.len()
             // (each j is counted once per occurrence).
             unsafe {
                 let f = fill.get_unchecked_mut(j as usize);
-                *self.rev_pairs.get_unchecked_mut(*f) = k as u32;
+                *self.rev_pairs.get_unchecked_mut(*f) = [k as u32, j];
                 *f += 1;
             }
         }

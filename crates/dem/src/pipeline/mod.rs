@@ -84,9 +84,13 @@ pub struct Simulation {
     pairs: PairList,
     pair_i: Vec<u32>,
     rev_offsets: Vec<usize>,
-    rev_pairs: Vec<u32>,
+    /// Reverse index: per partner j (rows `rev_offsets[j]..rev_offsets[j + 1]`), its pairs as
+    /// [pair index, j] in pair order (the partner with each entry lets the gather pass run one
+    /// flat loop over a block's entries).
+    rev_pairs: Vec<[u32; 2]>,
     pair_out: Vec<PairForce>,
-    /// Owner starts of the pair-pass blocks of the current evaluation (reused buffer).
+    /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
+    /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
