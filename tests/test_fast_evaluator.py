@@ -41,9 +41,9 @@ def _network(p: int, h: int, K: int, seed: int):
     return X, A, c, B, d
 
 
-def _both(X, A, c, B, d):
+def _both(X, A, c, B, d, precision="f64"):
     return (
-        folded_forward(X, A, c, B, d, evaluator="rust"),
+        folded_forward(X, A, c, B, d, evaluator="rust", precision=precision),
         folded_forward(X, A, c, B, d, evaluator="numpy"),
     )
 
@@ -61,33 +61,45 @@ def test_rust_equals_numpy_on_model_shapes(p, h, K):
     Bm, dm = B.sum(axis=1, keepdims=True) / K, np.array([d.mean()])
     rust, ref = _both(X, A, c, Bm, dm)  # ensemble mean
     assert np.max(np.abs(rust - ref)) <= 1e-12  # a few ulp in practice
+    # f32: these random networks have |A| up to ~30 on standardised inputs of ~5 sigma (rounding of
+    # the first layer ~1e-6 of its terms) and outputs of ~0.05 per unit: within 1e-5
+    for Bx, dx in ((B, d), (Bm, dm)):
+        rust, ref = _both(X, A, c, Bx, dx, precision="f32")
+        assert np.max(np.abs(rust - ref)) <= 1e-5
 
 
-def test_rust_equals_numpy_on_the_example_model():
+@pytest.mark.parametrize("precision,tol", [("f64", 1e-9), ("f32", 1e-6)])
+def test_rust_equals_numpy_on_the_example_model(precision, tol):
     rust, ref = load_model(MODEL), load_model(MODEL)
     ref.evaluator = "numpy"
     rust.evaluator = "rust"
+    rust.precision = precision
     rs = np.random.RandomState(4)
     f = rs.uniform(0.0, 1.0, 20000)
     loc = rs.uniform(rust.train_min[0], rust.train_max[0], f.size)  # inside the training range
     X = np.column_stack([loc, f, 1.0 - f])
-    assert np.max(np.abs(rust.predict(X) - ref.predict(X))) <= 1e-9
-    assert np.max(np.abs(rust.predict_members(X) - ref.predict_members(X))) <= 1e-9
+    assert np.max(np.abs(rust.predict(X) - ref.predict(X))) <= tol
+    assert np.max(np.abs(rust.predict_members(X) - ref.predict_members(X))) <= tol
     dr, dn = rust.predict_details(X), ref.predict_details(X)
     for k in ("porosity", "lower", "upper", "std"):
-        assert np.max(np.abs(dr[k] - dn[k])) <= 1e-9, k
+        assert np.max(np.abs(dr[k] - dn[k])) <= tol, k
     for k in ("clipped", "out_of_range"):
         assert np.array_equal(dr[k], dn[k]), k
 
 
+# f32 far outside: the first layer's terms grow with the scale and a unit whose pre-activation
+# lands near 0 carries their f32 rounding (measured 1.7e-6 at 1e2, 2.3e-5 at 1e4, 4e-8 once every
+# unit saturates at 1e6 and beyond); such rows are far outside the domain anyway
+@pytest.mark.parametrize("precision,tol", [("f64", 1e-9), ("f32", 1e-4)])
 @pytest.mark.parametrize("scale", [1e2, 1e4, 1e8, -1e6])
-def test_rows_far_outside_the_range_saturate_alike(scale):
+def test_rows_far_outside_the_range_saturate_alike(scale, precision, tol):
     X, A, c, B, d = _network(10, 8, 5, seed=9)
     Xfar = X * scale  # pre-activations of |u| up to ~1e9: every unit at exactly +-1
-    rust, ref = _both(Xfar, A, c, B, d)
+    rust, ref = _both(Xfar, A, c, B, d, precision)
     assert np.all(np.isfinite(rust))
-    assert np.max(np.abs(rust - ref)) <= 1e-9
+    assert np.max(np.abs(rust - ref)) <= tol
     m = load_model(MODEL)
+    m.precision = precision
     rows = np.array([[0.01, 0.3, 0.7]]) * scale
     members = {}
     for ev in ("rust", "numpy"):
@@ -97,7 +109,7 @@ def test_rows_far_outside_the_range_saturate_alike(scale):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", PhysicalBoundsWarning)
                 m.predict(rows, validate=False)
-    assert np.max(np.abs(members["rust"] - members["numpy"])) <= 1e-9
+    assert np.max(np.abs(members["rust"] - members["numpy"])) <= tol
 
 
 def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
@@ -119,16 +131,17 @@ def test_nan_rows_are_rejected_or_stay_nan_as_with_numpy():
     for r, n in zip(raw["rust"], raw["numpy"], strict=True):
         assert np.array_equal(np.isnan(r), np.isnan(n))
         ok = ~np.isnan(n)
-        assert np.max(np.abs(r[ok] - n[ok])) <= 1e-9
+        assert np.max(np.abs(r[ok] - n[ok])) <= 1e-6  # the default, f32
     assert np.isnan(raw["rust"][0][[3, 17]]).all() and np.isnan(raw["rust"][1][:, [3, 17]]).all()
 
 
-def test_thread_counts_give_identical_bits():
+@pytest.mark.parametrize("precision", ["f32", "f64"])
+def test_thread_counts_give_identical_bits(precision):
     X, A, c, B, d = _network(12, 16, 5, seed=2)
     X = np.tile(X, (4, 1))  # 20000 rows: several parallel chunks of 2048
-    one = folded_forward(X, A, c, B, d, threads=1, evaluator="rust")
+    one = folded_forward(X, A, c, B, d, threads=1, evaluator="rust", precision=precision)
     for threads in (2, 4, None):
-        y = folded_forward(X, A, c, B, d, threads=threads, evaluator="rust")
+        y = folded_forward(X, A, c, B, d, threads=threads, evaluator="rust", precision=precision)
         assert np.array_equal(y.view(np.uint64), one.view(np.uint64)), threads
 
 
@@ -144,15 +157,17 @@ def test_the_switch_picks_the_evaluator(monkeypatch):
     m = load_model(MODEL)
     X = np.array([[0.01, 0.3, 0.7], [0.02, 0.6, 0.4]])
     fast = m.predict(X)
-    assert calls == [{"threads": None}]  # the default ("auto") takes Rust
+    assert calls == [{"threads": None, "precision": "f32"}]  # the default ("auto") takes Rust, in f32
     monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "numpy")
     ref = m.predict(X)
     assert len(calls) == 1  # forced to numpy: Rust not called
-    assert np.max(np.abs(fast - ref)) <= 1e-12
+    assert np.max(np.abs(fast - ref)) <= 1e-6  # f32 against the float64 reference
     m.evaluator = "rust"  # the model's own setting wins over the module default
     m.threads = 2
-    m.predict(X)
-    assert calls[-1] == {"threads": 2}
+    m.precision = "f64"
+    assert np.max(np.abs(m.predict(X) - ref)) <= 1e-12
+    assert calls[-1] == {"threads": 2, "precision": "f64"}
+    m.precision = None
     monkeypatch.setattr(evaluator, "_rust_forward", None)  # an extension without folded_forward
     m.evaluator = None
     monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "auto")
@@ -215,6 +230,7 @@ def test_shipped_model_rust_equals_numpy_for_every_output_and_row_count():
     from gravelbed.learn.portable import load_shipped_model
 
     m = load_shipped_model()
+    m.precision = "f64"  # the double-precision kernels (f32: the test below)
     D = m.domain
     X = D.points * D.scale + D.mean
     rng = np.random.default_rng(0)
@@ -236,3 +252,53 @@ def test_shipped_model_rust_equals_numpy_for_every_output_and_row_count():
         np.testing.assert_allclose(mr, mn, rtol=1e-12, atol=0)
         for k in ("porosity", "lower", "upper", "std", "domain_distance"):
             np.testing.assert_allclose(dr[k], dn[k], rtol=1e-12, atol=1e-15, err_msg=k)
+
+
+def test_f32_kernels_agree_with_the_float64_reference_on_the_shipped_model():
+    """The default arithmetic of the Rust evaluator (``precision="f32"``, crates/surrogate ``kernel32``)
+    on every training row of the shipped model and 20 000 mixtures of two: porosity, members and the
+    interval within 1e-6 of the numpy float64 reference (measured 2026-12-21: 1.8e-8 for the mean, 4.3e-8
+    for a member; the bound leaves a 20x margin and stays 3700x below the held-out RMSE, 3.7e-3); the
+    domain verdict and distance are not touched by the precision (the same bits)."""
+    from gravelbed.learn.portable import load_shipped_model
+
+    m = load_shipped_model()
+    D = m.domain
+    X = D.points * D.scale + D.mean
+    rng = np.random.default_rng(5)
+    a, b = X[rng.integers(0, len(X), 20000)], X[rng.integers(0, len(X), 20000)]
+    lam = rng.uniform(0.0, 1.0, (20000, 1))
+    for M in (X, lam * a + (1.0 - lam) * b):
+        res = {}
+        for ev, prec in (("rust", "f32"), ("numpy", None), ("rust", "f64")):
+            m.evaluator, m.precision = ev, prec
+            res[ev, prec] = (
+                m.predict(M, validate=False, warn=False),
+                m.predict_members(M, validate=False),
+                m.predict_details(M, validate=False, warn=False),
+            )
+        m.evaluator = m.precision = None
+        (p32, k32, d32), (pn, kn, dn) = res["rust", "f32"], res["numpy", None]
+        assert np.max(np.abs(p32 - pn)) <= 1e-6
+        assert np.max(np.abs(k32 - kn)) <= 1e-6
+        for k in ("porosity", "lower", "upper", "std"):
+            assert np.max(np.abs(d32[k] - dn[k])) <= 1e-6, k
+        assert np.array_equal(d32["inside_domain"], res["rust", "f64"][2]["inside_domain"])
+        assert np.array_equal(d32["domain_distance"], res["rust", "f64"][2]["domain_distance"])
+        assert np.array_equal(d32["out_of_range"], dn["out_of_range"])
+        # the errors are real (f32 is not secretly f64) but tiny
+        assert 0.0 < np.max(np.abs(p32 - pn))
+
+
+def test_precision_is_checked_and_f64_stays_available():
+    X, A, c, B, d = _network(12, 16, 5, seed=3)
+    with pytest.raises(ValueError, match="precision"):
+        folded_forward(X, A, c, B, d, precision="f16")
+    from gravelbed import _dem
+
+    with pytest.raises(ValueError, match="`precision`"):
+        _dem.folded_forward(X, A, c, B, d, precision="f16")
+    ref = folded_forward(X, A, c, B, d, evaluator="numpy")
+    assert np.max(np.abs(folded_forward(X, A, c, B, d, evaluator="rust", precision="f64") - ref)) <= 1e-9
+    # an existing caller of the binding without `precision` gets the float64 kernels
+    assert np.array_equal(_dem.folded_forward(X, A, c, B, d), folded_forward(X, A, c, B, d, precision="f64"))

@@ -54,8 +54,10 @@ fn eval_pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
 }
 
 /// y = tanh(X A + c) B + d of the folded surrogate, (n, m) float64 (see crates/surrogate).
+/// `precision`: "f64" (the default, the reference kernels) or "f32" (single-precision first layer
+/// and activation, crates/surrogate `kernel32`; outputs within a few 1e-7 of "f64").
 #[pyfunction]
-#[pyo3(signature = (X, A, c, B, d, threads=None))]
+#[pyo3(signature = (X, A, c, B, d, threads=None, precision="f64"))]
 #[allow(non_snake_case)]
 pub(crate) fn folded_forward<'py>(
     py: Python<'py>,
@@ -65,8 +67,18 @@ pub(crate) fn folded_forward<'py>(
     B: FloatArray<'py>,
     d: FloatArray<'py>,
     threads: Option<usize>,
+    precision: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
     let err = |e: surrogate::EvalError| PyValueError::new_err(format!("folded_forward: {e}"));
+    let precision = match precision {
+        "f64" => surrogate::Precision::F64,
+        "f32" => surrogate::Precision::F32,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "folded_forward: `precision`: must be \"f64\" or \"f32\", got {other:?}"
+            )))
+        }
+    };
     if threads == Some(0) {
         return Err(PyValueError::new_err(
             "folded_forward: `threads`: must be >= 1 or None (all cores)",
@@ -81,9 +93,11 @@ pub(crate) fn folded_forward<'py>(
     net.check_input_shape(x_shape).map_err(err)?;
     let pool = threads.map(eval_pool).transpose()?;
     let mut y = vec![0.0f64; x_shape[0] * net.outputs()];
+    let kernel = surrogate::Kernel::best();
+    let run = |y: &mut [f64]| net.forward_precision(precision, kernel, true, &x, y);
     py.detach(|| match &pool {
-        Some(pool) => pool.install(|| net.forward(&x, &mut y)),
-        None => net.forward(&x, &mut y),
+        Some(pool) => pool.install(|| run(&mut y)),
+        None => run(&mut y),
     })
     .map_err(err)?;
     Ok(PyArray1::from_vec(py, y)

@@ -22,7 +22,7 @@
 //!
 //! minus the same with `none`, divided by the rows. Without valgrind the example also prints the
 //! wall-clock and CPU time of the stage (best of `repeat`, default 3), which is the only figure for AVX-512.
-use gravelbed_surrogate::{check_inputs, DomainIndex, FoldedNet, Kernel};
+use gravelbed_surrogate::{check_inputs, DomainIndex, FoldedNet, Kernel, Precision};
 use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
@@ -151,6 +151,18 @@ fn main() {
             mean_net.forward_with(kernel, false, &x, &mut y1).unwrap();
             sink += y1[n / 2];
         }
+        "network32" => {
+            mean_net
+                .forward_precision(Precision::F32, kernel, false, &x, &mut y1)
+                .unwrap();
+            sink += y1[n / 2];
+        }
+        "members32" => {
+            members
+                .forward_precision(Precision::F32, kernel, false, &x, &mut yk)
+                .unwrap();
+            sink += yk[n / 2];
+        }
         "members" => {
             members.forward_with(kernel, false, &x, &mut yk).unwrap();
             sink += yk[n / 2];
@@ -178,6 +190,29 @@ fn main() {
                 st.first_leaf
             );
             sink += ins as f64;
+        }
+        "error32" => {
+            // max |F32 - F64| of the mean and the members over these rows
+            let (mut a, mut b) = (vec![0.0; n], vec![0.0; n * k]);
+            mean_net.forward_with(kernel, false, &x, &mut a).unwrap();
+            mean_net
+                .forward_precision(Precision::F32, kernel, false, &x, &mut y1)
+                .unwrap();
+            members.forward_with(kernel, false, &x, &mut b).unwrap();
+            members
+                .forward_precision(Precision::F32, kernel, false, &x, &mut yk)
+                .unwrap();
+            let err = |u: &[f64], v: &[f64]| {
+                u.iter()
+                    .zip(v)
+                    .map(|(p, q)| (p - q).abs())
+                    .fold(0.0, f64::max)
+            };
+            println!(
+                "max |f32 - f64|: mean {:.3e}, members {:.3e}",
+                err(&a, &y1),
+                err(&b, &yk)
+            );
         }
         "none" => {}
         s => panic!("unknown stage {s}"),

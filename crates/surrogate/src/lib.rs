@@ -30,7 +30,16 @@
 //! * the same code is compiled three times (portable x86-64 = SSE2, AVX2 + FMA, AVX-512F; see
 //!   [`Kernel`]) and the widest the CPU has is picked at run time, so no `target-cpu` flag is
 //!   needed and the library runs on any x86-64 (and any other architecture, portably);
-//! * row chunks of [`CHUNK_ROWS`] run in parallel on the current rayon pool.
+//! * row chunks of [`CHUNK_ROWS`] run in parallel on the current rayon pool;
+//! * in [`Precision::F32`] (what `gravelbed` predicts with by default) the first layer and the
+//!   activation run in single precision: 16 rows per AVX-512 register instead of 8, 16 units per
+//!   tile, an f32 logistic (exponential by a degree-5 polynomial and `vscalefps`, reciprocal by
+//!   `vrcp14ps` and one Newton step; a division in the AVX2 and portable kernels), the output sum
+//!   in f32 within a group of 16 units and in f64 across groups from the f64 bias. Inputs are
+//!   rounded to f32 per tile (so values beyond f32's range, |x| > 3.4e38, overflow), outputs are
+//!   f64. On the shipped model the outputs are within 1.8e-8 (mean) and 4.3e-8 (members) of the
+//!   f64 kernels, 1.6x fewer CPU-seconds per row on AVX-512. [`Precision::F64`] keeps the
+//!   double-precision kernels (the reference of the tests here, and `precision="f64"` in Python).
 //!
 //! (The vectorised [`tanh`] of the earlier evaluator stays available, with its accuracy tests.)
 //!
@@ -43,7 +52,9 @@
 //! operation mixing rows. The result of a row is therefore bit-identical whatever the chunking,
 //! the thread count, the position of the row in its tile, and the kernel among AVX2 and AVX-512;
 //! the portable kernel on x86-64 (no FMA) differs from them by rounding only (<= 1e-14 in the
-//! tests). The tests check all of these.
+//! tests). In f32 the same holds per kernel (any thread count, chunking, position), AVX2 and the
+//! portable kernel with FMA give the same bits, and AVX-512 differs from them by the rounding of
+//! its reciprocal (<= 1e-5 asserted on random networks). The tests check all of these.
 //!
 //! ```
 //! use gravelbed_surrogate::FoldedNet;
@@ -55,7 +66,8 @@
 //! ```
 
 //! One module per job: [`activation`](crate::tanh) (`tanh`, `logistic`), `error` ([`EvalError`]),
-//! `kernel` ([`Kernel`] and the tiled evaluator compiled per instruction set), `net`
+//! `kernel` ([`Kernel`] and the tiled evaluator compiled per instruction set), `kernel32` (the
+//! f32 evaluator and [`logistic32`]), `net`
 //! ([`FoldedNet`]: weights, shape checks, forward pass), [`checks`] and [`domain`]; every public
 //! name is re-exported here.
 
@@ -64,6 +76,7 @@ pub mod checks;
 pub mod domain;
 mod error;
 mod kernel;
+mod kernel32;
 mod net;
 
 pub use activation::{logistic, logistic_with, tanh, EXP2_16THS};
@@ -71,7 +84,8 @@ pub use checks::{check_inputs, InputProblem, InputSummary};
 pub use domain::{DomainCheck, DomainIndex, FlagStats, SearchStats};
 pub use error::EvalError;
 pub use kernel::Kernel;
-pub use net::FoldedNet;
+pub use kernel32::{logistic32, logistic32_with};
+pub use net::{FoldedNet, Precision};
 
 /// Rows evaluated together by one tile of the AVX-512 kernel (the AVX2 kernel's tiles have 8, the
 /// portable one's 4): the innermost dimension, two AVX-512 registers per hidden unit.

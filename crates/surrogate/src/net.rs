@@ -1,6 +1,7 @@
 //! [`FoldedNet`]: the folded network's weights in the form the kernels read, with the shape
 //! checks and the (parallel) forward pass.
 
+use crate::kernel32::UNIT_TILE32;
 use crate::{EvalError, Kernel, CHUNK_ROWS};
 use rayon::prelude::*;
 
@@ -23,6 +24,23 @@ pub struct FoldedNet {
     pub(crate) d2: Vec<f64>,
     pub(crate) ranges: Vec<(usize, usize)>, // per output: units j0..j1 cover its nonzero weights (j1 > j0)
     pub(crate) skip_zeros: bool, // every weight of A finite: an input that is 0 adds exactly nothing
+    // the f32 kernels' copies, hidden units padded to a multiple of UNIT_TILE32 (hp32):
+    pub(crate) a32: Vec<f32>, // a32[(g * inputs + i) * UNIT_TILE32 + jj] = 2 A[i, g * UNIT_TILE32 + jj]
+    pub(crate) c32: Vec<f32>,
+    pub(crate) b32: Vec<f32>, // b32[k * hp32 + j] = 2 B[j, k]
+}
+
+/// The arithmetic of a forward pass: [`F64`](Precision::F64), the reference kernels (error a few
+/// 1e-16 against the definition), or [`F32`](Precision::F32), the first layer and the activation
+/// in single precision (twice the lanes; outputs within a few 1e-7 of F64 for the shipped model,
+/// see `kernel32`). Both are deterministic: the same bits for any thread count and chunking.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Precision {
+    /// Double precision throughout.
+    #[default]
+    F64,
+    /// Single-precision first layer and activation, f64 inputs, output bias and outputs.
+    F32,
 }
 
 impl FoldedNet {
@@ -107,6 +125,24 @@ impl FoldedNet {
             let j1 = (0..h).rfind(|&j| b[j * m + k] != 0.0).map_or(1, |j| j + 1);
             ranges.push((j0, j1.max(j0 + 1)));
         }
+        let hp32 = h.div_ceil(UNIT_TILE32).max(1) * UNIT_TILE32;
+        let mut a32 = vec![0.0f32; p * hp32];
+        for i in 0..p {
+            for j in 0..h {
+                let (g, jj) = (j / UNIT_TILE32, j % UNIT_TILE32);
+                a32[(g * p + i) * UNIT_TILE32 + jj] = (2.0 * a[i * h + j]) as f32;
+            }
+        }
+        let mut c32 = vec![0.0f32; hp32];
+        for (c32, &cj) in c32.iter_mut().zip(c) {
+            *c32 = (2.0 * cj) as f32;
+        }
+        let mut b32 = vec![0.0f32; m * hp32];
+        for k in 0..m {
+            for j in 0..h {
+                b32[k * hp32 + j] = (2.0 * b[j * m + k]) as f32;
+            }
+        }
         Ok(FoldedNet {
             inputs: p,
             hidden: h,
@@ -116,7 +152,13 @@ impl FoldedNet {
             b2,
             d2,
             ranges,
-            skip_zeros: a.iter().all(|w| w.is_finite()),
+            // finite in f32 too (a weight beyond f32's range would round to infinity)
+            skip_zeros: a
+                .iter()
+                .all(|w| w.is_finite() && (2.0 * w).abs() < f64::from(f32::MAX)),
+            a32,
+            c32,
+            b32,
         })
     }
 
@@ -189,6 +231,19 @@ impl FoldedNet {
         x: &[f64],
         out: &mut [f64],
     ) -> Result<(), EvalError> {
+        self.forward_precision(Precision::F64, kernel, parallel, x, out)
+    }
+
+    /// As [`forward_with`](Self::forward_with) in the chosen [`Precision`] (the f32 kernels:
+    /// `kernel32`). Bit-identical for any thread count in either.
+    pub fn forward_precision(
+        &self,
+        precision: Precision,
+        kernel: Kernel,
+        parallel: bool,
+        x: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), EvalError> {
         if !kernel.is_available() {
             return Err(EvalError::KernelUnavailable(kernel));
         }
@@ -196,13 +251,17 @@ impl FoldedNet {
         if n == 0 || self.outputs == 0 {
             return Ok(());
         }
+        let rows = |xc: &[f64], o: &mut [f64]| match precision {
+            Precision::F64 => kernel.rows(self, xc, o),
+            Precision::F32 => kernel.rows32(self, xc, o),
+        };
         if !parallel || n <= CHUNK_ROWS {
-            kernel.rows(self, x, out);
+            rows(x, out);
             return Ok(());
         }
         out.par_chunks_mut(CHUNK_ROWS * self.outputs)
             .zip(x.par_chunks(CHUNK_ROWS * self.inputs))
-            .for_each(|(o, xc)| kernel.rows(self, xc, o));
+            .for_each(|(o, xc)| rows(xc, o));
         Ok(())
     }
 }

@@ -1,6 +1,6 @@
 //! The evaluator against a naive triple loop with `f64::tanh`, and its determinism: the same bits
 //! for every thread count, kernel, chunking and position of a row.
-use gravelbed_surrogate::{EvalError, FoldedNet, Kernel, CHUNK_ROWS};
+use gravelbed_surrogate::{EvalError, FoldedNet, Kernel, Precision, CHUNK_ROWS};
 
 /// splitmix64: a tiny deterministic generator (no dependency needed for test data).
 struct Rng(u64);
@@ -348,4 +348,172 @@ fn shape_errors_name_the_argument() {
     assert_eq!(arg(net.forward(&[0.0; 7], &mut y).unwrap_err()), "X");
     assert_eq!(arg(net.forward(&[0.0; 9], &mut y).unwrap_err()), "out");
     assert!(net.forward(&[0.0; 6], &mut y).is_ok());
+}
+
+// ---- the f32 kernels (Precision::F32) ----
+
+fn eval32(net: &FoldedNet, kernel: Kernel, parallel: bool, x: &[f64]) -> Vec<f64> {
+    let mut y = vec![f64::NAN; x.len() / net.inputs() * net.outputs()];
+    net.forward_precision(Precision::F32, kernel, parallel, x, &mut y)
+        .unwrap();
+    y
+}
+
+/// The largest |A| x |x| + |c| sum over hidden units, times sum |B|: what f32 rounding of the
+/// first layer scales with (relative 2^-24 per term) and what the error bound below is relative to.
+fn f32_scale(case: &Case, x: &[f64]) -> f64 {
+    let mut worst = 0.0f64;
+    for row in x.chunks_exact(case.p) {
+        for j in 0..case.h {
+            let s: f64 = case.c[j].abs()
+                + (0..case.p)
+                    .map(|i| (row[i] * case.a[i * case.h + j]).abs())
+                    .sum::<f64>();
+            worst = worst.max(s);
+        }
+    }
+    let bsum = (0..case.m)
+        .map(|k| {
+            (0..case.h)
+                .map(|j| case.b[j * case.m + k].abs())
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max);
+    worst * bsum
+}
+
+#[test]
+fn f32_matches_the_naive_triple_loop_within_its_rounding() {
+    // Error model: each hidden value is off by <= ~(p + 2) 2^-24 |pre-activation terms| / 4 (the
+    // logistic's slope is <= 1/4 ... tanh's <= 1: the folded tanh carries a factor 2 on both sides)
+    // plus the activation's own ~2^-23; an output sums them with |B|. Asserted: error <= 2^-24
+    // (p + 8) x f32_scale, and measured far below it.
+    let mut rng = Rng(17);
+    let shapes = [
+        (3, 8, 1),
+        (10, 8, 5),
+        (12, 80, 5),
+        (25, 160, 1),
+        (25, 160, 5),
+        (7, 37, 3),
+    ];
+    for (p, h, m) in shapes {
+        let case = Case::random(&mut rng, p, h, m);
+        let net = case.net();
+        for n in [1, 15, 16, 17, 100, CHUNK_ROWS + 37] {
+            let x = rng.vec(n * p, -3.0, 3.0);
+            let want = case.naive(&x);
+            let bound = (p as f64 + 8.0) * f64::from(f32::EPSILON) / 2.0 * f32_scale(&case, &x);
+            for kernel in Kernel::available() {
+                let err = max_abs_diff(&eval32(&net, kernel, false, &x), &want);
+                assert!(
+                    err <= bound,
+                    "p {p} H {h} m {m} n {n} {kernel:?}: {err:e} > {bound:e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn f32_same_bits_for_every_thread_count_chunking_and_position() {
+    let mut rng = Rng(5);
+    let mut bd = Case::random(&mut rng, 25, 160, 5);
+    for j in 0..160 {
+        for k in 0..5 {
+            if j / 32 != k {
+                bd.b[j * 5 + k] = 0.0;
+            }
+        }
+    }
+    for case in [bd, Case::random(&mut rng, 7, 37, 3)] {
+        let (p, m) = (case.p, case.m);
+        let net = case.net();
+        let n = 3 * CHUNK_ROWS + 123;
+        let x = rng.vec(n * p, -3.0, 3.0);
+        let mut per_kernel = Vec::new();
+        for kernel in Kernel::available() {
+            let reference = eval32(&net, kernel, false, &x);
+            for threads in [1, 2, 4] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let y = pool.install(|| eval32(&net, kernel, true, &x));
+                assert_eq!(bits(&y), bits(&reference), "{threads} threads, {kernel:?}");
+            }
+            for (start, len) in [(0, 1), (5, 1), (17, 40), (CHUNK_ROWS - 3, 9), (n - 7, 7)] {
+                let part = eval32(&net, kernel, false, &x[start * p..(start + len) * p]);
+                assert_eq!(
+                    bits(&part),
+                    bits(&reference[start * m..(start + len) * m]),
+                    "{kernel:?} rows {start}..{}",
+                    start + len
+                );
+            }
+            per_kernel.push((kernel, reference));
+        }
+        // AVX2 and the portable kernel with FMA perform the same operations (a division for the
+        // reciprocal); AVX-512 uses vrcp14ps + Newton and the portable kernel without FMA rounds
+        // separately: they differ by f32 rounding only
+        let (k0, y0) = &per_kernel[per_kernel.len() - 1];
+        for (k, y) in &per_kernel {
+            let err = max_abs_diff(y, y0);
+            assert!(err <= 1e-5, "{k:?} vs {k0:?}: {err:e}");
+            if *k == Kernel::Avx2 || (k.fused() && *k == Kernel::Portable) {
+                let avx2 = per_kernel.iter().find(|(kk, _)| *kk == Kernel::Avx2);
+                if let Some((_, ya)) = avx2 {
+                    assert_eq!(bits(y), bits(ya), "{k:?} vs Avx2");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn f32_skipping_zero_inputs_changes_no_bit_and_nan_propagates() {
+    let mut rng = Rng(13);
+    let case = Case::random(&mut rng, 25, 160, 1);
+    let (p, m) = (case.p, case.m);
+    let net = case.net();
+    let n = 2 * 512 + 33;
+    let mut x = rng.vec(n * p, 0.0, 1.0);
+    for (r, row) in x.chunks_exact_mut(p).enumerate() {
+        for (i, v) in row.iter_mut().enumerate() {
+            if i < 6 || (i < 12 && r % 97 != 0) || (i < 16 && r < 512) {
+                *v = if (r + i) % 5 == 0 { -0.0 } else { 0.0 };
+            }
+        }
+    }
+    for kernel in Kernel::available() {
+        let reference = eval32(&net, kernel, false, &x);
+        for r in (0..n).step_by(13) {
+            let alone = eval32(&net, kernel, false, &x[r * p..(r + 1) * p]);
+            assert_eq!(
+                bits(&alone),
+                bits(&reference[r * m..(r + 1) * m]),
+                "{kernel:?} row {r}"
+            );
+        }
+        let mut xn = x.clone();
+        xn[700 * p + 2] = f64::NAN;
+        xn[800 * p + 20] = f64::INFINITY; // +-inf pre-activations: saturated, finite outputs
+        let y = eval32(&net, kernel, false, &xn);
+        assert!(y[700 * m..701 * m].iter().all(|v| v.is_nan()), "{kernel:?}");
+        assert!(
+            y[800 * m..801 * m].iter().all(|v| v.is_finite()),
+            "{kernel:?}"
+        );
+        assert_eq!(
+            bits(&y[..700 * m]),
+            bits(&reference[..700 * m]),
+            "{kernel:?}"
+        );
+    }
+    // far outside: pre-activations of order 1e6 saturate in f32 as in f64
+    let far: Vec<f64> = x[..64 * p].iter().map(|v| v * 1e6).collect();
+    for kernel in Kernel::available() {
+        let err = max_abs_diff(&eval32(&net, kernel, false, &far), &case.naive(&far));
+        assert!(err <= 1e-5, "{kernel:?}: {err:e}");
+    }
 }

@@ -135,3 +135,53 @@ fn logistic_special_values() {
         assert!((y[9] / (-700f64).exp() - 1.0).abs() < 1e-15, "{k:?}");
     }
 }
+
+#[test]
+fn f32_logistic_error_bound_with_every_kernel() {
+    // the f32 activation (crates/surrogate kernel32) against the f64 reference on f32 inputs: a
+    // dense grid of [-40, 40] (step 2^-12), -100..100 coarser, and the special values
+    let mut v: Vec<f32> = (-(40 << 12)..=(40 << 12))
+        .map(|k| k as f32 / 4096.0)
+        .collect();
+    v.extend((-1000..=1000).map(|k| k as f32 / 10.0));
+    for kernel in Kernel::available() {
+        let mut got = v.clone();
+        kernel.logistic32_in_place(&mut got).unwrap();
+        let mut worst = 0.0f64;
+        for (&u, &g) in v.iter().zip(&got) {
+            let want = reference(f64::from(u));
+            worst = worst.max((f64::from(g) - want).abs());
+        }
+        println!("{kernel:?}: max |logistic32 - logistic| = {worst:e}");
+        assert!(worst <= 1.2e-7, "{kernel:?}: {worst:e}");
+        let mut special = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            200.0,
+            -200.0,
+        ];
+        kernel.logistic32_in_place(&mut special).unwrap();
+        assert!(special[0].is_nan(), "{kernel:?}");
+        assert_eq!(special[1], 1.0, "{kernel:?}");
+        assert!(special[2] >= 0.0 && special[2] < 2e-38, "{kernel:?}");
+        assert!((special[3] - 0.5).abs() < 1e-7 && (special[4] - 0.5).abs() < 1e-7);
+        assert_eq!(special[5], 1.0, "{kernel:?}");
+        assert!(special[6] >= 0.0 && special[6] < 2e-38, "{kernel:?}");
+    }
+    // the scalar form is the AVX2 kernel's value
+    if Kernel::Avx2.is_available() {
+        let mut one = [1.5f32, -3.25];
+        Kernel::Avx2.logistic32_in_place(&mut one).unwrap();
+        assert_eq!(
+            one[0].to_bits(),
+            gravelbed_surrogate::logistic32(1.5).to_bits()
+        );
+        assert_eq!(
+            one[1].to_bits(),
+            gravelbed_surrogate::logistic32(-3.25).to_bits()
+        );
+    }
+}

@@ -25,6 +25,8 @@ __all__ = [
     "rust_evaluator",
     "EVALUATORS",
     "DEFAULT_EVALUATOR",
+    "PRECISIONS",
+    "DEFAULT_PRECISION",
 ]
 
 
@@ -95,7 +97,7 @@ def fold_network(x_mean, x_scale, W1, b1, W2, b2, y_mean, y_scale):
 
 
 #: Evaluators of :func:`folded_forward`: ``"rust"`` is ``gravelbed._dem.folded_forward``
-#: (crates/surrogate: vectorised tanh, max error 2.2e-16 against libm, bit-identical for any thread
+#: (crates/surrogate: f32 or f64 kernels, see :data:`PRECISIONS`; bit-identical for any thread
 #: count); ``"numpy"`` is the numpy reference below; ``"auto"`` takes the Rust one when the compiled
 #: extension has it, else numpy.
 EVALUATORS = ("auto", "rust", "numpy")
@@ -103,6 +105,18 @@ EVALUATORS = ("auto", "rust", "numpy")
 #: :class:`PortableModel` unless its ``evaluator`` attribute is set); tests set it to ``"numpy"``
 #: to force the reference.
 DEFAULT_EVALUATOR = "auto"
+#: Arithmetic of the Rust evaluator: ``"f32"`` evaluates the first layer and the activation in single
+#: precision (crates/surrogate ``kernel32``: twice the vector lanes, ≈ 1.6× the f64 kernels' rows per
+#: CPU-second on the shipped model; inputs, output bias, outputs and the sum across unit groups stay
+#: float64). Its error against the float64 reference is at most 1.8e-8 in porosity on the shipped
+#: model's training rows and mixtures of them (4.3e-8 for single members), tested to 1e-6
+#: (tests/test_fast_evaluator.py) — immaterial beside the held-out RMSE of 3.7e-3 and the seed noise
+#: of 2.2e-3. ``"f64"`` runs the double-precision kernels (a few 1e-16 from the definition). The numpy
+#: evaluator is float64 whatever this says: it is the reference both are tested against.
+PRECISIONS = ("f32", "f64")
+#: The precision used when ``folded_forward(..., precision=None)`` (and so by :class:`PortableModel`
+#: unless its ``precision`` attribute is set).
+DEFAULT_PRECISION = "f32"
 _RUST_UNSET = object()
 _rust_forward: Any = _RUST_UNSET
 
@@ -138,7 +152,15 @@ def _resolve_evaluator(evaluator: str | None):
 
 
 def folded_forward(
-    X, A, c, B, d, chunk: int = 8192, threads: int | None = None, evaluator: str | None = None
+    X,
+    A,
+    c,
+    B,
+    d,
+    chunk: int = 8192,
+    threads: int | None = None,
+    evaluator: str | None = None,
+    precision: str | None = None,
 ) -> np.ndarray:
     """y = tanh(X·A + c)·B + d, shape (n, m): B (K·h, m) gives m = K members, or m = 1 with B
     averaged over members for the ensemble mean.
@@ -147,11 +169,16 @@ def folded_forward(
     evaluator (≈5–10× faster than numpy here, independent of how numpy vectorises ``tanh``) or the
     numpy reference; both agree to ~1e-15. ``threads``: worker threads, None = all cores for Rust
     (its result is bit-identical for any count), one for numpy, whose row ``chunk``s (rows per
-    step, for cache) otherwise run in a thread pool (numpy releases the GIL in matmul and tanh)."""
+    step, for cache) otherwise run in a thread pool (numpy releases the GIL in matmul and tanh).
+    ``precision`` (None → :data:`DEFAULT_PRECISION`, see :data:`PRECISIONS`): the Rust evaluator's
+    arithmetic; numpy is always float64."""
     X = np.asarray(X, dtype=np.float64)
+    prec = DEFAULT_PRECISION if precision is None else precision
+    if prec not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {prec!r}")
     fn = _resolve_evaluator(evaluator)
     if fn is not None:
-        return fn(X, A, c, B, d, threads=threads)
+        return fn(X, A, c, B, d, threads=threads, precision=prec)
     return _folded_forward_numpy(X, A, c, B, d, chunk, 1 if threads is None else threads)
 
 

@@ -132,7 +132,7 @@ def _gravelbed_version() -> str:
 class PortableModel:
     """A trained surrogate evaluated without scikit-learn (what ``load_model`` returns): the folded
     network in the Rust evaluator when ``gravelbed._dem`` has it, else numpy (``evaluator``,
-    ``threads``: see :func:`folded_forward`).
+    ``threads``, ``precision``: see :func:`folded_forward`).
 
     Attributes are plain numpy arrays and lists; ``meta`` keeps the rest of the JSON document
     (training metadata, metrics, dataset hash, versions).
@@ -181,6 +181,9 @@ class PortableModel:
         # module's DEFAULT_EVALUATOR; "numpy" forces the reference), see folded_forward
         self.threads: int | None = None
         self.evaluator: str | None = None
+        # the Rust evaluator's arithmetic (None: the module's DEFAULT_PRECISION, "f32"; "f64" for
+        # the double-precision kernels), see folded_forward
+        self.precision: str | None = None
         A, c, B, d = fold_network(self.x_mean, self.x_scale, self.W1, self.b1, self.W2, self.b2,
                                   self.y_mean, self.y_scale)  # fmt: skip
         self._A, self._c, self._B, self._d = A, c, B, d
@@ -282,7 +285,9 @@ class PortableModel:
         return oor
 
     def _forward(self, M: np.ndarray, B: np.ndarray, d: np.ndarray) -> np.ndarray:
-        return folded_forward(M, self._A, self._c, B, d, threads=self.threads, evaluator=self.evaluator)
+        return folded_forward(
+            M, self._A, self._c, B, d, threads=self.threads, evaluator=self.evaluator, precision=self.precision
+        )
 
     def predict_members(self, X, validate: bool = True) -> np.ndarray:
         """Raw (unclipped) predictions of every ensemble member, shape (K, n)."""
