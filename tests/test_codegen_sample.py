@@ -35,6 +35,16 @@ from gravelbed.learn.features import FEATURE_SETS, PROTOCOLS, feature_row, featu
 from gravelbed.learn.inputs import InputError
 from gravelbed.learn.portable import FORMAT, FORMAT_VERSION, PortableModel, load_model
 
+
+@pytest.fixture(autouse=True)
+def _float64_evaluator(monkeypatch):
+    """The generated Fortran/C is double precision: compare it with the double-precision evaluator
+    (the default f32 kernels are tested against it in tests/test_fast_evaluator.py, to 1e-6)."""
+    from gravelbed.learn import evaluator
+
+    monkeypatch.setattr(evaluator, "DEFAULT_PRECISION", "f64")
+
+
 GFORTRAN = shutil.which("gfortran")
 GCC = shutil.which("gcc")
 need_gfortran = pytest.mark.skipif(GFORTRAN is None, reason="gfortran is not installed (scripts/install)")

@@ -286,7 +286,14 @@ class PortableModel:
 
     def _forward(self, M: np.ndarray, B: np.ndarray, d: np.ndarray) -> np.ndarray:
         return folded_forward(
-            M, self._A, self._c, B, d, threads=self.threads, evaluator=self.evaluator, precision=self.precision
+            M,
+            self._A,
+            self._c,
+            B,
+            d,
+            threads=self.threads,
+            evaluator=self.evaluator,
+            precision=self.precision,
         )
 
     def predict_members(self, X, validate: bool = True) -> np.ndarray:
