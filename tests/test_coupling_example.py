@@ -64,6 +64,7 @@ def test_fines_mass_conserved(history):
 def test_porosity_is_the_surrogate_and_changes_when_fines_enter(history):
     h = history
     m = load_model(EXAMPLE / "model.json")
+    m.precision = "f64"  # the example's generated code is double precision (f32: test_fast_evaluator.py)
     loc = 0.5 * (m.train_min[0] + m.train_max[0])  # the exported default location
     for layer in ("active", "sub"):
         f = h[f"fine_{layer}"].to_numpy()
