@@ -7,7 +7,7 @@
 //! Why: in f64 the shipped model needs ≈ 1000 port-0/5 operations per row on AVX-512 (380 FMAs for
 //! layer 1, 600 for 160 logistic values), at best 4e6 rows/s per core at 2.0 GHz; in f32 the same
 //! work is half the vectors. The accuracy this costs is bounded and tested
-//! (tests/evaluator32.rs, tests/test_fast_evaluator.py): a few 1e-7 in porosity, against the
+//! (tests/evaluator.rs, tests/test_fast_evaluator.py): <= 4.3e-8 in porosity measured, against the
 //! model's held-out RMSE of 3.7e-3.
 //!
 //! The activation [`logistic32`]: u clamped to [-87, 86] (so e^-u stays a normal number and
@@ -66,7 +66,7 @@ fn madd32<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
 
 /// The f32 logistic 1 / (1 + e^-u) as the AVX2 and portable kernels compute it (a division for
 /// the reciprocal; `FMA`: fused multiply-adds). NaN -> NaN, +inf -> 1, -inf -> 1.6e-38.
-/// Accuracy (tests/evaluator32.rs, against the f64 logistic): <= 1.2e-7 absolute.
+/// Accuracy (tests/logistic.rs, against the f64 logistic): <= 1.2e-7 absolute.
 #[inline(always)]
 pub fn logistic32_with<const FMA: bool>(u: f32) -> f32 {
     let mut v = [u];

@@ -109,7 +109,7 @@ DEFAULT_EVALUATOR = "auto"
 #: precision (crates/surrogate ``kernel32``: twice the vector lanes, ≈ 1.6× the f64 kernels' rows per
 #: CPU-second on the shipped model; inputs, output bias, outputs and the sum across unit groups stay
 #: float64). Its error against the float64 reference is at most 1.8e-8 in porosity on the shipped
-#: model's training rows and mixtures of them (4.3e-8 for single members), tested to 1e-6
+#: model's training rows and mixtures of them on AVX-512 (4.3e-8 for single members), tested to 1e-6
 #: (tests/test_fast_evaluator.py) — immaterial beside the held-out RMSE of 3.7e-3 and the seed noise
 #: of 2.2e-3. ``"f64"`` runs the double-precision kernels (a few 1e-16 from the definition). The numpy
 #: evaluator is float64 whatever this says: it is the reference both are tested against.
