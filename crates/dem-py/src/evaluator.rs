@@ -58,7 +58,7 @@ fn eval_pool(threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
 /// and activation, crates/surrogate `kernel32`; outputs within a few 1e-7 of "f64").
 #[pyfunction]
 #[pyo3(signature = (X, A, c, B, d, threads=None, precision="f64"))]
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 pub(crate) fn folded_forward<'py>(
     py: Python<'py>,
     X: FloatArray<'py>,
