@@ -146,15 +146,21 @@ def test_rust_checks_return_the_column_range(model):
 def test_predict_details_agrees_between_rust_and_numpy(model):
     M = np.vstack([_queries(model, k, 500, seed=8) for k in ("train", "mix", "dirichlet")])
     out = {}
-    for ev in ("rust", "numpy"):
-        model.evaluator = ev
+    for ev, prec in (("rust", "f64"), ("numpy", None), ("rust", "f32")):
+        model.evaluator, model.precision = ev, prec
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            out[ev] = model.predict_details(M)
-    model.evaluator = None
-    np.testing.assert_array_equal(out["rust"]["inside_domain"], out["numpy"]["inside_domain"])
+            out[ev, prec] = model.predict_details(M)
+    model.evaluator = model.precision = None
+    rust, ref, r32 = out["rust", "f64"], out["numpy", None], out["rust", "f32"]
+    np.testing.assert_array_equal(rust["inside_domain"], ref["inside_domain"])
     for key in ("porosity", "lower", "upper", "domain_distance"):
-        np.testing.assert_allclose(out["rust"][key], out["numpy"][key], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(rust[key], ref[key], rtol=1e-12, atol=1e-12)
+    # the default f32 network moves porosity and interval by < 1e-6, the domain not at all
+    np.testing.assert_array_equal(r32["inside_domain"], ref["inside_domain"])
+    np.testing.assert_array_equal(r32["domain_distance"], rust["domain_distance"])
+    for key in ("porosity", "lower", "upper"):
+        np.testing.assert_allclose(r32[key], ref[key], rtol=0, atol=1e-6)
 
 
 def test_flag_search_gives_the_exact_verdict_at_the_threshold(model):
