@@ -512,7 +512,8 @@ def test_surrogate_porosity_on_the_model_classes(layers_csv, tmp_path):
         z = (x - np.array(doc["scaler"]["mean"])) / np.array(doc["scaler"]["scale"])
         m = doc["members"][0]
         h = 1 / (1 + np.exp(-(z @ np.array(m["W1"]) + m["b1"])))
-        assert n == pytest.approx((h @ m["W2"] + m["b2"]) * 0.05 + 0.3, rel=1e-12)
+        # float64 by hand against the default f32 evaluator (within 1e-6: tests/test_fast_evaluator.py)
+        assert n == pytest.approx((h @ m["W2"] + m["b2"]) * 0.05 + 0.3, rel=0, abs=1e-6)
     # the armour's coarse fraction (0.80 above 8 mm) exceeds the training maximum 0.75 of f3
     assert por.flags == ("outside the surrogate's training range", "", "")
     # no location: the middle of the training range (0 … 1 here), as gravelbed porosity and predict use

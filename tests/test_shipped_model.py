@@ -222,7 +222,8 @@ def test_model_input_default_is_the_shipped_surrogate_with_its_domain_in_the_hea
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # layers outside the domain: the header says so, checked below
         want = gravelbed.predict_porosity(None, [lay.sample for lay in bed.layers])
-    np.testing.assert_allclose(por.values, want, rtol=1e-12)
+    # in f32 (the default) the ensemble mean of the members and the mean network differ by ~1e-8
+    np.testing.assert_allclose(por.values, want, rtol=0, atol=1e-6)
     head = [ln for ln in written[0].read_text().splitlines() if ln.startswith("/")]
     for lay in bed.layers:
         assert any(

@@ -67,8 +67,10 @@ def test_numpy_evaluator_matches_sklearn(fitted, toy):
     df, _ = toy
     X = df[FEATS]
     ref = fitted.predict_sklearn(X)
-    assert np.max(np.abs(fitted.predict(X) - ref)) < 1e-12  # folded fast path, ensemble mean
-    m = fitted.portable()
+    # folded fast path, ensemble mean: the default f32 Rust kernels (1e-6, tests/test_fast_evaluator.py)
+    assert np.max(np.abs(fitted.predict(X) - ref)) < 1e-6
+    m = PortableModel(fitted.to_dict())  # a copy: fitted.portable() is shared by the module's tests
+    m.precision = "f64"  # the double-precision kernels against the literal evaluator, to 1e-12
     Xa = X.to_numpy()
     args = (m.x_mean, m.x_scale, m.W1, m.b1, m.W2, m.b2, m.y_mean, m.y_scale)
     literal = mlp_forward(Xa, *args)  # the literal evaluator (scaler, logistic, linear output)
