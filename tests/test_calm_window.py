@@ -88,8 +88,15 @@ def test_a_probe_started_later_is_stopped_too(probe, tmp_path: Path) -> None:
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupted_window_resumes(probe, tmp_path: Path, sig: signal.Signals, status: int) -> None:
     _, proc = probe
+    # a shell cannot trap a signal that was ignored when it started (bash), and a test run started in the
+    # background (nohup, `&`, some CI runners) ignores SIGINT: give calm.sh the default disposition, as an
+    # interactive user's Ctrl-C would find it
     calm = subprocess.Popen(
-        ["bash", str(CALM), "sleep", "30"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env(tmp_path)
+        ["bash", str(CALM), "sleep", "30"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=_env(tmp_path),
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 5.0
     while _state(proc.pid) != "T" and time.monotonic() < deadline:
