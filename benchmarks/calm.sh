@@ -12,13 +12,14 @@
 # are told apart by ancestry, not by session: mpirun starts its ranks in sessions of their own, and
 # a freezer that spared only its own session stopped the peer engine's ranks in the middle of a
 # measured run. The stopped pids are listed in $CALM_FROZEN (printed at the start): if this script
-# is killed with SIGKILL, resume them with `xargs kill -CONT < FILE`.
+# is killed with SIGKILL, resume them with `xargs kill -CONT < FILE`. (Started in the background, by
+# `nohup` or `&`, a shell ignores SIGINT for good: stop it with SIGTERM.)
 #
 # Exit status: COMMAND's; 2 for a usage error.
 set -uo pipefail
 
 if [[ $# -lt 1 || $1 == -h || $1 == --help ]]; then
-    sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'
     [[ $# -lt 1 ]] && exit 2
     exit 0
 fi
