@@ -190,7 +190,8 @@ fn rows_avx512(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
 ///
 /// 1. per block of [`SKIP_BLOCK`] rows, list the inputs that are not zero in every row of the block
 ///    (the *active* inputs; all of them if A has a non-finite weight) and gather their rows of A;
-///    per tile, transpose the active inputs (rows innermost);
+///    per tile, transpose the active inputs (rows innermost): the tile loop [`for_each_tile`],
+///    shared with the f32 kernels;
 /// 2. per group of J units: v[j] = fma chain c2[j] + x_i0 a2[i0, j] + x_i1 a2[i1, j] + ... over
 ///    the active inputs, in order, then the activation [`logistic_with`] on the J x R values;
 /// 3. per output k, still in the same group: y += b2[j, k] s[j] for the group's units j inside
@@ -217,17 +218,76 @@ fn rows_generic<const FMA: bool, const R: usize, const J: usize, const N: usize>
     activation: impl Fn(&mut [f64; N]),
     layer2: impl Fn(&[[f64; R]], &[f64], &mut [f64; R]),
 ) {
-    let (p, m) = (net.inputs, net.outputs);
     let hp = net.c2.len(); // hidden units padded to a multiple of UNIT_TILE (so of J)
     debug_assert!(N == R * J && UNIT_TILE.is_multiple_of(J) && hp.is_multiple_of(UNIT_TILE));
-    debug_assert!(SKIP_BLOCK.is_multiple_of(R));
+    for_each_tile::<f64, R, UNIT_TILE>(net, &net.a2, x, out, |xt, aa, y| {
+        let pa = xt.len();
+        for g in 0..hp / J {
+            let cg: &[f64; J] = net.c2[g * J..(g + 1) * J].try_into().expect("J biases");
+            // the weights of units g J .. g J + J: columns off..off + J of their UNIT_TILE
+            // group, active inputs only
+            let (g8, off) = ((g * J) / UNIT_TILE, (g * J) % UNIT_TILE);
+            let a8 = &aa[g8 * UNIT_TILE * pa..(g8 + 1) * UNIT_TILE * pa];
+            // acc[jj * R + r]: unit g J + jj, row r
+            let mut acc = [0.0f64; N];
+            layer1(xt, a8, off, cg, &mut acc);
+            activation(&mut acc);
+            let s: &[[f64; R]] = as_rows::<R, N>(&acc);
+            for (k, (yk, &(j0, j1))) in y.iter_mut().zip(&net.ranges).enumerate() {
+                let (u0, u1) = (j0.max(g * J), j1.min((g + 1) * J));
+                if u0 < u1 {
+                    let b = &net.b2[k * hp + u0..k * hp + u1];
+                    layer2(&s[u0 - g * J..u1 - g * J], b, yk);
+                }
+            }
+        }
+    })
+}
+
+/// An element of the kernels' transposed tiles: `f64`, or `f32` (the input rounded).
+pub(crate) trait TileElem: Copy + Default {
+    fn from_f64(v: f64) -> Self;
+}
+
+impl TileElem for f64 {
+    #[inline(always)]
+    fn from_f64(v: f64) -> f64 {
+        v
+    }
+}
+
+impl TileElem for f32 {
+    #[inline(always)]
+    fn from_f64(v: f64) -> f32 {
+        v as f32
+    }
+}
+
+/// The tile loop of both evaluators (f64 `rows_generic`, f32 `rows32_generic`): per block of
+/// [`SKIP_BLOCK`] rows, the active inputs (not zero in every row of the block; all of them
+/// unless `net.skip_zeros`) and their rows of the first-layer `weights` (`hp / UT` groups of
+/// `p x UT`, `w[(g * p + i) * UT + jj]`) gathered into `aa[(g * pa + k) * UT + jj]` (pa active
+/// inputs, input `act[k]`); per tile of R rows the active inputs transposed into `xt[k][r]` (rows
+/// innermost, converted to `E`; a short last tile padded with zero rows) and `y[k]` set to the
+/// output bias `d2[k]` for every row; then `tile(xt, aa, y)` accumulates the outputs into `y`,
+/// which are scattered into `out` (padding rows dropped).
+#[inline(always)]
+pub(crate) fn for_each_tile<E: TileElem, const R: usize, const UT: usize>(
+    net: &FoldedNet,
+    weights: &[E],
+    x: &[f64],
+    out: &mut [f64],
+    mut tile: impl FnMut(&[[E; R]], &[E], &mut [[f64; R]]),
+) {
+    let (p, m) = (net.inputs, net.outputs);
+    let hp = weights.len() / p;
+    debug_assert!(hp.is_multiple_of(UT) && SKIP_BLOCK.is_multiple_of(R));
     let n = x.len() / p;
-    let mut xt = vec![[0.0f64; R]; p]; // xt[k][r] = x[row r of the tile, input act[k]]
+    let mut xt = vec![[E::default(); R]; p]; // xt[k][r] = x[row r of the tile, input act[k]]
     let mut nonzero = vec![false; p];
     // the active inputs of this block and of the block whose weights `aa` holds
     let (mut act, mut prev): (Vec<usize>, Vec<usize>) = (Vec::with_capacity(p), Vec::new());
-    // a2's rows of the active inputs: aa[(g8 * pa + k) * UNIT_TILE + jj] = a2[(g8 * p + act[k]) ..]
-    let mut aa = vec![0.0f64; p * hp];
+    let mut aa = vec![E::default(); p * hp];
     let mut y = vec![[0.0f64; R]; m]; // y[k][r]: output k of row r, accumulated over the groups
     for b0 in (0..n).step_by(SKIP_BLOCK) {
         let b1 = n.min(b0 + SKIP_BLOCK);
@@ -245,11 +305,10 @@ fn rows_generic<const FMA: bool, const R: usize, const J: usize, const N: usize>
         }
         let pa = act.len();
         if act != prev {
-            for g8 in 0..hp / UNIT_TILE {
+            for g in 0..hp / UT {
                 for (k, &i) in act.iter().enumerate() {
-                    let src = &net.a2[(g8 * p + i) * UNIT_TILE..(g8 * p + i + 1) * UNIT_TILE];
-                    aa[(g8 * pa + k) * UNIT_TILE..(g8 * pa + k + 1) * UNIT_TILE]
-                        .copy_from_slice(src);
+                    let src = &weights[(g * p + i) * UT..(g * p + i + 1) * UT];
+                    aa[(g * pa + k) * UT..(g * pa + k + 1) * UT].copy_from_slice(src);
                 }
             }
             prev.clone_from(&act);
@@ -259,31 +318,17 @@ fn rows_generic<const FMA: bool, const R: usize, const J: usize, const N: usize>
             let xb = &x[start * p..(start + rows) * p];
             for (col, &i) in xt.iter_mut().zip(&act) {
                 for (r, v) in col.iter_mut().enumerate() {
-                    *v = if r < rows { xb[r * p + i] } else { 0.0 };
+                    *v = if r < rows {
+                        E::from_f64(xb[r * p + i])
+                    } else {
+                        E::default()
+                    };
                 }
             }
             for (yk, &dk) in y.iter_mut().zip(&net.d2) {
                 *yk = [dk; R];
             }
-            for g in 0..hp / J {
-                let cg: &[f64; J] = net.c2[g * J..(g + 1) * J].try_into().expect("J biases");
-                // the weights of units g J .. g J + J: columns off..off + J of their UNIT_TILE
-                // group, active inputs only
-                let (g8, off) = ((g * J) / UNIT_TILE, (g * J) % UNIT_TILE);
-                let a8 = &aa[g8 * UNIT_TILE * pa..(g8 + 1) * UNIT_TILE * pa];
-                // acc[jj * R + r]: unit g J + jj, row r
-                let mut acc = [0.0f64; N];
-                layer1(&xt[..pa], a8, off, cg, &mut acc);
-                activation(&mut acc);
-                let s: &[[f64; R]] = as_rows::<R, N>(&acc);
-                for (k, (yk, &(j0, j1))) in y.iter_mut().zip(&net.ranges).enumerate() {
-                    let (u0, u1) = (j0.max(g * J), j1.min((g + 1) * J));
-                    if u0 < u1 {
-                        let b = &net.b2[k * hp + u0..k * hp + u1];
-                        layer2(&s[u0 - g * J..u1 - g * J], b, yk);
-                    }
-                }
-            }
+            tile(&xt[..pa], &aa[..pa * hp], &mut y);
             let ob = &mut out[start * m..(start + rows) * m];
             for (k, yk) in y.iter().enumerate() {
                 for (r, v) in yk.iter().take(rows).enumerate() {
@@ -297,7 +342,7 @@ fn rows_generic<const FMA: bool, const R: usize, const J: usize, const N: usize>
 /// Rows per block whose all-zero inputs the first layer skips (a multiple of every kernel's
 /// tile rows): the zero test and the gathering of the active inputs' weights cost about 25 and
 /// 3 operations per row at this size, against 160 multiply-adds saved per skipped input.
-const SKIP_BLOCK: usize = 512;
+pub(crate) const SKIP_BLOCK: usize = 512;
 
 /// The J x R values of a tile's unit group as J rows of R (unit jj's values for the R rows).
 #[inline(always)]

@@ -22,13 +22,11 @@
 //! adds exactly nothing, as in f64).
 
 use crate::activation::PORTABLE_FMA;
+use crate::kernel::for_each_tile;
 use crate::{FoldedNet, Kernel};
 
 /// Hidden units per weight group of the f32 kernels (the AVX-512 kernel's J; AVX2 reads halves).
 pub(crate) const UNIT_TILE32: usize = 16;
-
-/// Rows per block whose all-zero inputs the first layer skips (as the f64 kernels').
-const SKIP_BLOCK: usize = 512;
 
 /// 1.5 * 2^23 + 127: t = fl(MAGIC - u log2 e) is an integer (spacing 1 in [2^23, 2^24)), and its
 /// low mantissa bits hold k + 127 in 3..=253 (k = t - MAGIC in -124..=126), the biased exponent
@@ -227,13 +225,13 @@ fn rows32_avx2(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
     )
 }
 
-/// The f32 evaluator for any number of rows, in tiles of R rows x J units (the structure of the
-/// f64 `rows_generic`): per block of `SKIP_BLOCK` rows the active inputs (not zero in every row)
-/// and their weights; per tile the active inputs rounded to f32 and transposed (rows innermost);
-/// per group of J units the first layer and the activation (`group`, into s[jj R + r]), then per
-/// output k the group's part of its unit range summed in f32 from 0 in unit order (`layer2`) and
-/// added to the row's f64 output, which starts at d2[k]. A short last tile is padded with zero
-/// rows, hidden units with zero weights: every row takes the same operations wherever it is.
+/// The f32 evaluator for any number of rows, in tiles of R rows x J units, in the tile loop of
+/// the f64 kernels ([`for_each_tile`]: per block of `SKIP_BLOCK` rows the active inputs and their
+/// weights; per tile the active inputs rounded to f32 and transposed, rows innermost); per group
+/// of J units the first layer and the activation (`group`, into s[jj R + r]), then per output k
+/// the group's part of its unit range summed in f32 from 0 in unit order (`layer2`) and added to
+/// the row's f64 output, which starts at d2[k]. A short last tile is padded with zero rows,
+/// hidden units with zero weights: every row takes the same operations wherever it is.
 #[inline(always)]
 fn rows32_generic<const R: usize, const J: usize, const N: usize>(
     net: &FoldedNet,
@@ -242,82 +240,31 @@ fn rows32_generic<const R: usize, const J: usize, const N: usize>(
     group: impl Fn(&[[f32; R]], &[f32], usize, &[f32; J], &mut [f32; N]),
     layer2: impl Fn(&[[f32; R]], &[f32]) -> [f32; R],
 ) {
-    let (p, m) = (net.inputs, net.outputs);
     let hp = net.c32.len(); // hidden units padded to a multiple of UNIT_TILE32 (so of J)
     debug_assert!(N == R * J && UNIT_TILE32.is_multiple_of(J) && hp.is_multiple_of(UNIT_TILE32));
-    debug_assert!(SKIP_BLOCK.is_multiple_of(R));
-    let n = x.len() / p;
-    let mut xt = vec![[0.0f32; R]; p];
-    let mut nonzero = vec![false; p];
-    let (mut act, mut prev): (Vec<usize>, Vec<usize>) = (Vec::with_capacity(p), Vec::new());
-    // aa[(g16 * pa + k) * UNIT_TILE32 + jj] = a32[(g16 * p + act[k]) * UNIT_TILE32 + jj]
-    let mut aa = vec![0.0f32; p * hp];
-    let mut y = vec![[0.0f64; R]; m];
-    for b0 in (0..n).step_by(SKIP_BLOCK) {
-        let b1 = n.min(b0 + SKIP_BLOCK);
-        act.clear();
-        if net.skip_zeros {
-            nonzero.iter_mut().for_each(|z| *z = false);
-            for row in x[b0 * p..b1 * p].chunks_exact(p) {
-                for (z, &v) in nonzero.iter_mut().zip(row) {
-                    *z |= v != 0.0; // NaN != 0: kept
-                }
-            }
-            act.extend((0..p).filter(|&i| nonzero[i]));
-        } else {
-            act.extend(0..p);
-        }
-        let pa = act.len();
-        if act != prev {
-            for g16 in 0..hp / UNIT_TILE32 {
-                for (k, &i) in act.iter().enumerate() {
-                    let src =
-                        &net.a32[(g16 * p + i) * UNIT_TILE32..(g16 * p + i + 1) * UNIT_TILE32];
-                    aa[(g16 * pa + k) * UNIT_TILE32..(g16 * pa + k + 1) * UNIT_TILE32]
-                        .copy_from_slice(src);
-                }
-            }
-            prev.clone_from(&act);
-        }
-        for start in (b0..b1).step_by(R) {
-            let rows = R.min(b1 - start);
-            let xb = &x[start * p..(start + rows) * p];
-            for (col, &i) in xt.iter_mut().zip(&act) {
-                for (r, v) in col.iter_mut().enumerate() {
-                    *v = if r < rows { xb[r * p + i] as f32 } else { 0.0 };
-                }
-            }
-            for (yk, &dk) in y.iter_mut().zip(&net.d2) {
-                *yk = [dk; R];
-            }
-            for g in 0..hp / J {
-                let cg: &[f32; J] = net.c32[g * J..(g + 1) * J].try_into().expect("J biases");
-                let (g16, off) = ((g * J) / UNIT_TILE32, (g * J) % UNIT_TILE32);
-                let a16 = &aa[g16 * UNIT_TILE32 * pa..(g16 + 1) * UNIT_TILE32 * pa];
-                let mut s = [0.0f32; N];
-                group(&xt[..pa], a16, off, cg, &mut s);
-                let (s, _) = s.as_chunks::<R>();
-                for (k, (yk, &(j0, j1))) in y.iter_mut().zip(&net.ranges).enumerate() {
-                    let (u0, u1) = (j0.max(g * J), j1.min((g + 1) * J));
-                    if u0 < u1 {
-                        let part = layer2(
-                            &s[u0 - g * J..u1 - g * J],
-                            &net.b32[k * hp + u0..k * hp + u1],
-                        );
-                        for (a, &v) in yk.iter_mut().zip(&part) {
-                            *a += f64::from(v);
-                        }
+    for_each_tile::<f32, R, UNIT_TILE32>(net, &net.a32, x, out, |xt, aa, y| {
+        let pa = xt.len();
+        for g in 0..hp / J {
+            let cg: &[f32; J] = net.c32[g * J..(g + 1) * J].try_into().expect("J biases");
+            let (g16, off) = ((g * J) / UNIT_TILE32, (g * J) % UNIT_TILE32);
+            let a16 = &aa[g16 * UNIT_TILE32 * pa..(g16 + 1) * UNIT_TILE32 * pa];
+            let mut s = [0.0f32; N];
+            group(xt, a16, off, cg, &mut s);
+            let (s, _) = s.as_chunks::<R>();
+            for (k, (yk, &(j0, j1))) in y.iter_mut().zip(&net.ranges).enumerate() {
+                let (u0, u1) = (j0.max(g * J), j1.min((g + 1) * J));
+                if u0 < u1 {
+                    let part = layer2(
+                        &s[u0 - g * J..u1 - g * J],
+                        &net.b32[k * hp + u0..k * hp + u1],
+                    );
+                    for (a, &v) in yk.iter_mut().zip(&part) {
+                        *a += f64::from(v);
                     }
                 }
             }
-            let ob = &mut out[start * m..(start + rows) * m];
-            for (k, yk) in y.iter().enumerate() {
-                for (r, v) in yk.iter().take(rows).enumerate() {
-                    ob[r * m + k] = *v;
-                }
-            }
         }
-    }
+    })
 }
 
 /// Layer 1 of one tile, portable: s[jj R + r] = c[jj] + sum_k xt[k][r] w[k UNIT_TILE32 + off + jj]
