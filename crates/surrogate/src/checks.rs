@@ -10,8 +10,17 @@
 //! (`gravelbed.surrogate._check_values`) checks: non-finite values, then negative fractions,
 //! then fraction sums; within each, the first row (and the first column of that row, fractions
 //! in the order given).
+//!
+//! Two paths give the same answer (tested): the row-by-row reference (the portable and AVX2
+//! kernels), and the vectorised one of the AVX-512 kernel (`part_avx512`): a row's inputs 8 to a
+//! register, the fraction sum by multiply-adds in another order than the reference's, trusted
+//! only where it is inside the tolerance by far more than the two orders can differ. A tile of
+//! rows with any non-finite value, negative fraction or sum not certainly inside is checked
+//! again row by row, which decides and locates the first problem; a valid tile only updates the
+//! column extremes. Row by row, the sum's chain of dependent additions and the NaN-aware minimum
+//! and maximum cost about 100 ns per row of 25 inputs; vectorised, about 30 vector operations.
 
-use crate::EvalError;
+use crate::{EvalError, Kernel};
 use rayon::prelude::*;
 
 /// Rows per parallel task.
@@ -108,10 +117,134 @@ fn merge(mut a: Part, b: Part) -> Part {
     a
 }
 
+/// Rows per tile of the vectorised checks: a tile with a problem is checked again row by row.
+pub const TILE: usize = 8;
+
+/// [`part`] of the rows of `x`, vectorised across the inputs of a row (8 per AVX-512 register,
+/// the last register masked): the column extremes, the finite test and the negative test of the
+/// fractions are exact lane operations, and the fraction sum is taken as multiply-adds by each
+/// column's multiplicity in `frac` (exact: 0, 1, 2, ...) and a horizontal sum, an order other
+/// than `part`'s. Both sums are within `(len(frac) + 2) u S` of the exact sum S of the
+/// (non-negative) fractions, so a row whose vector sum lies inside `[1 - tol, 1 + tol]` by more
+/// than twice that (`margin`) passes `part`'s test too. A tile of [`TILE`] rows with a
+/// non-finite value, a negative fraction or a sum not certainly inside is passed to `part`,
+/// which decides and locates the problem (its extremes are the same values, so merging both is
+/// harmless); so is the short last tile.
+///
+/// `NC = ceil(p / 8)` registers per row (at most 4: up to 32 inputs), so that the extremes and
+/// the weights stay in registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn part_avx512<const NC: usize>(
+    x: &[f64],
+    row0: usize,
+    p: usize,
+    frac: &[usize],
+    tol: f64,
+) -> Part {
+    use std::arch::x86_64::*;
+    debug_assert_eq!(NC, p.div_ceil(8));
+    let n = x.len() / p;
+    let full = n / TILE * TILE;
+    let nc = NC;
+    let kmask: [__mmask8; NC] = std::array::from_fn(|c| {
+        if 8 * c + 8 <= p {
+            0xff
+        } else {
+            ((1u32 << (p - 8 * c)) - 1) as __mmask8
+        }
+    });
+    let mut mult = vec![0.0f64; nc * 8];
+    for &i in frac {
+        mult[i] += 1.0;
+    }
+    // SAFETY (all loads): chunk c reads mult[8 c..8 c + 8], inside its nc * 8 values
+    let w: [__m512d; NC] =
+        std::array::from_fn(|c| unsafe { _mm512_loadu_pd(mult.as_ptr().add(8 * c)) });
+    let fmask: [__mmask8; NC] =
+        std::array::from_fn(|c| _mm512_cmp_pd_mask::<_CMP_GT_OQ>(w[c], _mm512_setzero_pd()));
+    let margin = 4.0 * (frac.len() as f64 + 2.0) * f64::EPSILON;
+    let (smax, smin) = (1.0 + tol, 1.0 - tol);
+    let (s_hi, s_lo) = (smax - margin, smin + margin);
+    let zero = _mm512_setzero_pd();
+    let mut lo = [_mm512_set1_pd(f64::INFINITY); NC];
+    let mut hi = [_mm512_set1_pd(f64::NEG_INFINITY); NC];
+    let mut pt = Part {
+        nonfinite: None,
+        negative: None,
+        bad_sum: None,
+        bad_count: 0,
+        lo: vec![f64::INFINITY; p],
+        hi: vec![f64::NEG_INFINITY; p],
+    };
+    for t in (0..full).step_by(TILE) {
+        let xt = &x[t * p..(t + TILE) * p];
+        let mut ok = true;
+        for row in xt.chunks_exact(p) {
+            let (mut finite, mut neg) = (0xffu8, 0u8);
+            let mut s = zero;
+            for c in 0..NC {
+                let k = kmask[c];
+                // SAFETY: the mask reads only inputs 8 c.. < p of the row
+                let v = unsafe { _mm512_maskz_loadu_pd(k, row.as_ptr().add(8 * c)) };
+                // vminpd / vmaxpd return the second operand when either is NaN: a NaN leaves
+                // the extremes, as f64::min / max do (masked-off lanes are never read back)
+                lo[c] = _mm512_min_pd(v, lo[c]);
+                hi[c] = _mm512_max_pd(v, hi[c]);
+                // v - v is NaN for NaN and +-inf (masked-off lanes are 0)
+                finite &= _mm512_cmp_pd_mask::<_CMP_ORD_Q>(_mm512_sub_pd(v, v), zero);
+                neg |= _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(fmask[c], v, zero);
+                s = _mm512_fmadd_pd(v, w[c], s);
+            }
+            let sum = _mm512_reduce_add_pd(s);
+            ok &= finite == 0xff && neg == 0 && (frac.is_empty() || (sum <= s_hi && sum >= s_lo));
+        }
+        if !ok {
+            pt = merge(pt, part(xt, row0 + t, p, frac, tol));
+        }
+    }
+    if full < n {
+        pt = merge(pt, part(&x[full * p..], row0 + full, p, frac, tol));
+    }
+    for c in 0..nc {
+        let (mut lv, mut hv) = ([0.0f64; 8], [0.0f64; 8]);
+        // SAFETY: 8 f64 each
+        unsafe {
+            _mm512_storeu_pd(lv.as_mut_ptr(), lo[c]);
+            _mm512_storeu_pd(hv.as_mut_ptr(), hi[c]);
+        }
+        for l in 0..8.min(p - 8 * c) {
+            let i = 8 * c + l;
+            pt.lo[i] = pt.lo[i].min(lv[l]);
+            pt.hi[i] = pt.hi[i].max(hv[l]);
+        }
+    }
+    pt
+}
+
+/// The checks of one chunk with `kernel` (available: checked by the caller).
+fn part_with(kernel: Kernel, x: &[f64], row0: usize, p: usize, frac: &[usize], tol: f64) -> Part {
+    match kernel {
+        // SAFETY: callers only pass kernels with `is_available()` true.
+        #[cfg(target_arch = "x86_64")]
+        Kernel::Avx512 => unsafe {
+            match p.div_ceil(8) {
+                1 => part_avx512::<1>(x, row0, p, frac, tol),
+                2 => part_avx512::<2>(x, row0, p, frac, tol),
+                3 => part_avx512::<3>(x, row0, p, frac, tol),
+                4 => part_avx512::<4>(x, row0, p, frac, tol),
+                _ => part(x, row0, p, frac, tol),
+            }
+        },
+        _ => part(x, row0, p, frac, tol),
+    }
+}
+
 /// Check the rows of `x` (row-major, `p` per row): finite values; for the columns `fraction_idx`
 /// (in that order), values >= 0 and a sum (in that order, from 0) within [1 - tol, 1 + tol].
 /// `parallel`: chunks of [`CHUNK_ROWS`] rows on the current rayon pool (the same answer either
-/// way). Errors: `X` not whole rows, a fraction index >= p.
+/// way). The widest kernel of this CPU (the same answer with every kernel). Errors: `X` not
+/// whole rows, a fraction index >= p.
 pub fn check_inputs(
     x: &[f64],
     p: usize,
@@ -119,6 +252,22 @@ pub fn check_inputs(
     tol: f64,
     parallel: bool,
 ) -> Result<InputSummary, EvalError> {
+    check_inputs_with(Kernel::best(), x, p, fraction_idx, tol, parallel)
+}
+
+/// As [`check_inputs`] with a chosen kernel: [`Kernel::Avx512`] vectorised (up to 32 inputs),
+/// the others row by row (the reference; see the module documentation).
+pub fn check_inputs_with(
+    kernel: Kernel,
+    x: &[f64],
+    p: usize,
+    fraction_idx: &[usize],
+    tol: f64,
+    parallel: bool,
+) -> Result<InputSummary, EvalError> {
+    if !kernel.is_available() {
+        return Err(EvalError::KernelUnavailable(kernel));
+    }
     if p == 0 || !x.len().is_multiple_of(p) {
         return Err(EvalError::Shape {
             arg: "X",
@@ -133,12 +282,12 @@ pub fn check_inputs(
     }
     let n = x.len() / p;
     let pt = if !parallel || n <= CHUNK_ROWS {
-        part(x, 0, p, fraction_idx, tol)
+        part_with(kernel, x, 0, p, fraction_idx, tol)
     } else {
         let parts: Vec<Part> = x
             .par_chunks(CHUNK_ROWS * p)
             .enumerate()
-            .map(|(c, xc)| part(xc, c * CHUNK_ROWS, p, fraction_idx, tol))
+            .map(|(c, xc)| part_with(kernel, xc, c * CHUNK_ROWS, p, fraction_idx, tol))
             .collect();
         parts.into_iter().reduce(merge).expect("at least one chunk")
     };

@@ -80,7 +80,7 @@ mod kernel32;
 mod net;
 
 pub use activation::{logistic, logistic_with, tanh, EXP2_16THS};
-pub use checks::{check_inputs, InputProblem, InputSummary};
+pub use checks::{check_inputs, check_inputs_with, InputProblem, InputSummary};
 pub use domain::{DomainCheck, DomainIndex, FlagStats, SearchStats};
 pub use error::EvalError;
 pub use kernel::Kernel;

@@ -1,7 +1,7 @@
 //! The pruned nearest-training-row search of `DomainIndex` against brute force, its independence
 //! of threads, kernels and chunking (bitwise), and the one-pass input checks against a naive
 //! reading of their rules.
-use gravelbed_surrogate::{check_inputs, DomainIndex, InputProblem, Kernel};
+use gravelbed_surrogate::{check_inputs, check_inputs_with, DomainIndex, InputProblem, Kernel};
 
 struct Rng(u64);
 impl Rng {
@@ -182,6 +182,70 @@ fn input_checks_report_the_first_problem_in_reference_order() {
     );
     assert!(check_inputs(&x, p, &[4], 1e-3, true).is_err());
     assert!(check_inputs(&x[..5], p, &frac, 1e-3, true).is_err());
+}
+
+#[test]
+fn tiled_input_checks_give_the_row_by_row_answer() {
+    // every kernel, serial and parallel, against the row-by-row reference (the portable kernel,
+    // serial), on valid rows and rows with problems in every tile position and chunk
+    let mut rng = Rng(0x5eed);
+    for (p, frac) in [
+        (25usize, (0..16).collect::<Vec<usize>>()),
+        (4, vec![3, 1, 2]),
+        (6, vec![5, 0, 5, 2]),
+        (3, vec![]),
+        (1, vec![0]),
+    ] {
+        for n in [0usize, 1, 7, 8, 9, 17, 64, 4095, 4096, 4097, 9001] {
+            let mut x = vec![0.0; n * p];
+            for row in x.chunks_exact_mut(p) {
+                for v in row.iter_mut() {
+                    *v = 10.0 * rng.normal();
+                }
+                // fractions: a random split of 1 (a column listed twice counts twice)
+                let shares: Vec<f64> = frac.iter().map(|_| rng.uniform().powi(3)).collect();
+                let total: f64 = shares.iter().sum();
+                frac.iter().for_each(|&i| row[i] = 0.0);
+                for (&i, &sh) in frac.iter().zip(&shares) {
+                    row[i] += sh / total;
+                }
+            }
+            let mut cases = vec![x.clone()];
+            for _ in 0..6 {
+                let mut y = x.clone();
+                for _ in 0..1 + (rng.uniform() * 3.0) as usize {
+                    if n == 0 {
+                        break;
+                    }
+                    let r = (rng.uniform() * n as f64) as usize;
+                    let c = (rng.uniform() * p as f64) as usize;
+                    y[r * p + c] = match (rng.uniform() * 6.0) as usize {
+                        0 => f64::NAN,
+                        1 => f64::INFINITY,
+                        2 => f64::NEG_INFINITY,
+                        3 => -0.25,
+                        4 => -0.0,
+                        _ => y[r * p + c] + 0.5,
+                    };
+                }
+                cases.push(y);
+            }
+            for y in &cases {
+                let want = check_inputs_with(Kernel::Portable, y, p, &frac, 1e-3, false).unwrap();
+                for k in Kernel::available() {
+                    for par in [false, true] {
+                        let got = check_inputs_with(k, y, p, &frac, 1e-3, par).unwrap();
+                        assert_eq!(got, want, "{k:?} parallel {par} p {p} n {n}");
+                        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        if want.problem.is_none() {
+                            assert_eq!(bits(&got.col_min), bits(&want.col_min));
+                            assert_eq!(bits(&got.col_max), bits(&want.col_max));
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]
