@@ -1,6 +1,7 @@
 """Benchmark of the porosity surrogate: prediction throughput and training time.
 
     nice -n 5 python benchmarks/bench_surrogate.py --skip-training      # throughput only
+    nice -n 5 python benchmarks/bench_surrogate.py --only-shipped --repeat 3   # the shipped model only (2.)
     python benchmarks/bench_surrogate.py                         # toy datasets shaped like the paper's
     python benchmarks/bench_surrogate.py --datasets data/dataset-*.parquet   # the real Dataset-1..8
     python benchmarks/bench_surrogate.py --json results.json --rows 2000000
@@ -251,9 +252,15 @@ def main(argv=None) -> dict:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--datasets", nargs="*", help="dataset Parquet files (globs allowed)")
     ap.add_argument("--skip-training", action="store_true")
-    ap.add_argument("--only-shipped", action="store_true", help="only the shipped-model benchmark (2.)")
+    ap.add_argument(
+        "--only-shipped",
+        action="store_true",
+        help="only the shipped-model benchmark (2.); implies --skip-training",
+    )
     ap.add_argument("--json", help="write the results here")
     a = ap.parse_args(argv)
+    if a.only_shipped:
+        a.skip_training = True
     paths = sorted({p for g in (a.datasets or []) for p in glob.glob(g)}) or None
     load0 = os.getloadavg()
     res = {
