@@ -24,7 +24,7 @@ if [[ $# -lt 1 || $1 == -h || $1 == --help ]]; then
     exit 0
 fi
 
-CALM_PATTERN="${CALM_PATTERN:-^(python|python3|rustc|cargo|cargo-clippy|clippy-driver|valgrind|callgrind-amd64|cachegrind-amd64|memcheck-amd64-|case_speed|bed_speed|stages|throughput|cc|ld|lmp|liggghts|mpirun|orted|prterun|prted|maturin|pytest|ruff|build-script-bu)}"
+CALM_PATTERN="${CALM_PATTERN:-^(python|python3|rustc|cargo|cargo-clippy|clippy-driver|valgrind|callgrind-amd64|cachegrind-amd64|memcheck-amd64-|case_speed|bed_speed|stages|throughput|cc|ld|lmp|liggghts|mpirun|orted|prterun|prted|maturin|pytest|ruff|build-script-bu|gravelbed|pour_speed|mix_speed)}"
 CALM_FROZEN="${CALM_FROZEN:-${TMPDIR:-/tmp}/calm-frozen.$$}"
 ROOT=$$
 RUNNING="$CALM_FROZEN.running"

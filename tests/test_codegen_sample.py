@@ -174,9 +174,24 @@ def _sample_model(feature_set: str, seed: int = 3, y_scale: float = 0.03, K: int
         ],  # fmt: skip
         "training_range": {"min": X.min(axis=0).tolist(), "max": X.max(axis=0).tolist()},
         "domain": ApplicabilityDomain.fit(X, groups).to_doc(),
-        "interval": {"level": 0.9, "multiplier": 2.1, "tau": 0.004, "method": "split-conformal (test)"},
+        "interval": _interval(feature_set, X, rs),
         "dataset": {"file": "campaign.parquet", "sha256": "0" * 64, "kind": "campaign"},
     }
+
+
+def _interval(feature_set: str, X: np.ndarray, rs: np.random.RandomState) -> dict:
+    """A conformal-style interval: with the ensemble spread for the percentile inputs, with an error-scale
+    model (``scale``: log-scale a + w.x, clipped to its range over the training rows less a margin, so that
+    the clip is exercised) for the other input sets."""
+    iv = {"level": 0.9, "multiplier": 2.1, "tau": 0.004, "method": "split-conformal (test)"}
+    if feature_set == "percentiles":
+        return iv
+    sd = X.std(axis=0)
+    w = 0.3 * rs.randn(X.shape[1]) / np.where(sd > 0, sd, 1.0)
+    a = -5.5 - float(np.dot(w, X.mean(axis=0)))
+    t = a + X @ w
+    lo, hi = np.quantile(t, [0.1, 0.9])
+    return {**iv, "tau": 0.0005, "scale": {"intercept": a, "weights": w.tolist(), "min": lo, "max": hi}}
 
 
 @pytest.fixture(scope="module", params=["percentiles", "fractions", "fractions+percentiles"])
@@ -397,7 +412,7 @@ def test_outside_the_domain_warning_code_and_widened_interval(tmp_path):
     det, code, dom = _expected(m, X)
     ratio = dom["distance"][0] / m.domain.threshold
     assert ratio > 2 and code[0] & FAR and code[0] & OOR
-    plain = m.interval_halfwidth(det["std"])[0]  # the calibrated half-width before widening
+    plain = m.interval_halfwidth(det["std"], None, X, dom["inside"])[0]  # the half-width before widening
     for lang in ("fortran", "c"):
         exe = _build(path, tmp_path / lang, lang)
         got, _, _ = _run_driver(exe, tmp_path / lang, gsd)

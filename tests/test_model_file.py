@@ -112,6 +112,14 @@ TAMPERED = [
     (("training_range", "max"), None, "training_range.max"),
     (("interval", "level"), 1.5, "interval"),
     (("interval",), {"level": 0.9}, "interval"),
+    (("interval", "scale"), {"intercept": -5.0, "weights": [0.1], "min": -6.0, "max": -4.0}, "scale.weights"),
+    (("interval", "scale"), {"intercept": -5.0, "weights": [0.1] * 3, "min": -4.0, "max": -6.0}, "scale.min"),
+    (("interval", "scale"), {"intercept": -5.0, "weights": [0.1] * 3, "min": -6.0, "max": 800.0}, "max"),
+    (
+        ("interval", "scale"),
+        {"intercept": float("nan"), "weights": [0.1] * 3, "min": -6.0, "max": -4.0},
+        "scale.intercept",
+    ),  # fmt: skip
     (("format_version",), "1", "format_version"),
     (("input_schema",), [], "input_schema"),
 ]

@@ -71,6 +71,7 @@ __all__ = [
     "OutsideDomainWarning",
     "PhysicalBoundsWarning",
     "PortableModel",
+    "error_scale",
     "mlp_forward",
     "fold_network",
     "folded_forward",
@@ -169,7 +170,7 @@ class PortableModel:
         rng = doc["training_range"]
         self.train_min = np.asarray(rng["min"], dtype=np.float64)
         self.train_max = np.asarray(rng["max"], dtype=np.float64)
-        self.interval: dict[str, float] = dict(doc.get("interval") or {})
+        self.interval: dict[str, Any] = dict(doc.get("interval") or {})
         self.kind: str = str(doc.get("kind", "plane"))  # "plane": per-plane (in-packing); "sample": v2
         self.domain = None
         if doc.get("domain") is not None:
@@ -379,8 +380,8 @@ class PortableModel:
         P = self._forward(M, self._B, self._d).T
         mean = P.mean(axis=0)
         std = P.std(axis=0) if P.shape[0] > 1 else np.zeros_like(mean)
-        half = self.interval_halfwidth(std, level)
         dom = self.check_domain(M, warn=warn)
+        half = self.interval_halfwidth(std, level, M, None if dom is None else dom["inside"])
         if dom is not None:
             half = half * dom["widen"]
         lower = np.clip(mean - half, 0.0, 1.0)
@@ -441,9 +442,19 @@ class PortableModel:
                 stacklevel=4,
             )
 
-    def interval_halfwidth(self, std: np.ndarray, level: float | None = None) -> np.ndarray:
-        """Half-width q·(std + τ) of the calibrated interval; ``level`` other than the calibrated
-        one rescales q by the ratio of normal quantiles (an approximation, documented)."""
+    def interval_halfwidth(
+        self,
+        std: np.ndarray,
+        level: float | None = None,
+        X: np.ndarray | None = None,
+        inside: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Half-width of the calibrated interval: q·σ(x) with the model's error-scale model
+        (:func:`error_scale` of the prepared inputs ``X``, needed then; for rows where ``inside`` is
+        False, outside the applicability domain, the largest scale of the training rows: a linear
+        scale model extrapolated could shrink an interval exactly where the network is least sure),
+        else q·(std + τ) with the ensemble spread ``std``; ``level`` other than the calibrated one
+        rescales q by the ratio of normal quantiles (an approximation, documented)."""
         if not self.interval:
             raise ValueError("this model carries no prediction interval")
         q = float(self.interval["multiplier"])
@@ -451,7 +462,22 @@ class PortableModel:
         lv = float(self.interval["level"])
         if level is not None and abs(level - lv) > 1e-12:
             q *= _normal_quantile(0.5 + level / 2) / _normal_quantile(0.5 + lv / 2)
-        return q * (std + tau)
+        scale = self.interval.get("scale")
+        if scale is None:
+            return q * (std + tau)
+        if X is None:
+            raise ValueError("this model's interval depends on the inputs: pass the prepared rows X")
+        sigma = error_scale(scale, X)
+        if inside is not None:
+            sigma = np.where(inside, sigma, np.exp(float(scale["max"])))
+        return q * (sigma + tau)
+
+
+def error_scale(scale: dict[str, Any], X: np.ndarray) -> np.ndarray:
+    """σ(x) = exp(clip(a + w·x, min, max)) per row of X (n, p), the interval's scale (> 0)."""
+    w = np.asarray(scale["weights"], dtype=np.float64)
+    t = float(scale["intercept"]) + np.asarray(X, dtype=np.float64) @ w
+    return np.exp(np.clip(t, float(scale["min"]), float(scale["max"])))
 
 
 def _write_json_atomic(path, doc) -> None:

@@ -10,11 +10,17 @@ porosity of the packing. Replicate seeds of one GSD share a *group*; every split
   ``alpha``, standardised inputs and target), differing by seed. The paper's network is ``hidden = 8``;
   a wider one is ``hidden = 32``. Both fit the portable model file of :mod:`gravelbed.learn.portable`
   (``format: gravelbed-fnn``), so the numpy/Rust evaluator and the Fortran/C export read them unchanged.
-* **Interval**: the ensemble is refitted on each of ``cv`` grouped folds and predicts the held-out GSDs;
-  with σ(x) the member spread and τ = 0.1 × the out-of-fold RMSE, the half-width is q·(σ + τ), q the
-  ⌈(n + 1)·level⌉-th smallest out-of-fold score |y − ŷ|/(σ + τ) (split-conformal, Vovk et al. 2005;
-  cross-conformal form, Barber et al. 2021). Its coverage on new GSDs is measured, not assumed
-  (:mod:`gravelbed.learn.skill`).
+* **Interval**: the ensemble is refitted on each of ``cv`` grouped folds and predicts the held-out GSDs.
+  A scale model σ(x) = exp(clip(a + w·x, s_min, s_max)) is fitted to those out-of-fold errors (ridge
+  regression of log(|y − ŷ| + τ) on the standardised inputs, τ = 0.01 × the out-of-fold RMSE, the
+  penalty chosen by the same grouped folds; the clip to the range of a + w·x over the training rows
+  keeps an extrapolated input from shrinking its interval), and the half-width is q·σ(x), q the
+  ⌈(n + 1)·level⌉-th smallest score |y − ŷ|/σ(x), both out of fold (σ from the scale model fitted
+  without the row's fold): normalised split-conformal (Papadopoulos et al. 2008; Lei et al. 2018, "locally
+  weighted"), cross-conformal form (Barber et al. 2021). The scale model replaces the member spread of
+  earlier models, q·(spread + τ): on the design-v3 campaign the spread (median 0.12 × the RMSE) carried
+  little of the error, so one multiplier over-covered the unimodal families and under-covered the
+  bimodal mixtures. Its coverage on new GSDs is measured, not assumed (:mod:`gravelbed.learn.skill`).
 * **Domain**: :class:`gravelbed.learn.domain.ApplicabilityDomain` fitted on the training rows.
 
 scikit-learn is imported by fitting only; prediction is :class:`gravelbed.learn.portable.PortableModel`.
@@ -32,8 +38,9 @@ import numpy as np
 
 from .domain import ApplicabilityDomain
 from .features import FEATURE_SETS, MASS_FRACTION_FEATURES
+from .portable import error_scale
 
-__all__ = ["SamplePorosityRegressor", "conformal_multiplier", "grouped_folds"]
+__all__ = ["SamplePorosityRegressor", "conformal_multiplier", "fit_error_scale", "grouped_folds"]
 
 #: at least this many GSDs per fold of a grouped split
 _MIN_GROUPS = 2
@@ -64,6 +71,49 @@ def conformal_multiplier(scores: np.ndarray, level: float) -> float:
     s = np.sort(np.asarray(scores, dtype=np.float64))
     k = min(len(s), math.ceil((len(s) + 1) * level))
     return float(s[k - 1])
+
+
+#: floor of the error-scale fit, log(|error| + τ), as a fraction of the out-of-fold RMSE: small enough not to
+#: flatten the scale of the quietest rows (on design-v3, 0.01 gave the most even coverage across the GSD
+#: families, 0.89-0.94 against 0.87-0.98 at 0.1; held out by GSD, cross-fitted)
+SCALE_TAU_FRACTION = 0.01
+#: ridge penalties the error-scale model chooses from (standardised inputs), by grouped cross-validation
+SCALE_RIDGE_ALPHAS = (0.1, 1.0, 10.0, 100.0, 1000.0)
+
+
+def fit_error_scale(
+    X: np.ndarray, abs_err: np.ndarray, tau: float, folds: list[tuple[np.ndarray, np.ndarray]]
+) -> tuple[dict[str, Any], np.ndarray]:
+    """The error-scale model of the interval: log(|error| + ``tau``) ≈ a + w·x by ridge regression on the
+    standardised rows X (n, p), its penalty chosen from :data:`SCALE_RIDGE_ALPHAS` by the grouped ``folds``
+    (squared error of the log target). Returns the model fitted on every row in raw-input form
+    (``intercept`` a, ``weights`` w, ``min`` and ``max`` of a + w·x over X: the clip of
+    :func:`~gravelbed.learn.portable.error_scale`, ``ridge_alpha``) and the out-of-fold σ of every row
+    (each from the model fitted without its fold, clipped to that model's range), from which the
+    conformal scores are taken, so that q is calibrated on scales that did not see the row's error."""
+    from sklearn.linear_model import Ridge
+
+    t = np.log(abs_err + tau)
+
+    def fit(rows: np.ndarray, alpha: float) -> dict[str, Any]:
+        Xr = X[rows]
+        mu, sd = Xr.mean(axis=0), Xr.std(axis=0)
+        sd = np.where(sd > 0, sd, 1.0)
+        r = Ridge(alpha=alpha).fit((Xr - mu) / sd, t[rows])
+        w = r.coef_ / sd
+        a = float(r.intercept_ - np.dot(w, mu))
+        fitted = a + Xr @ w
+        return {"intercept": a, "weights": w.tolist(), "min": float(fitted.min()), "max": float(fitted.max())}
+
+    def oof(alpha: float) -> np.ndarray:
+        out = np.empty(len(t))
+        for tr, te in folds:
+            out[te] = np.log(error_scale(fit(tr, alpha), X[te]))
+        return out
+
+    cv = {a: float(np.mean((oof(a) - t) ** 2)) for a in SCALE_RIDGE_ALPHAS}
+    best = min(cv, key=lambda a: cv[a])
+    return {**fit(np.arange(len(t)), best), "ridge_alpha": best}, np.exp(oof(best))
 
 
 @dataclass
@@ -192,15 +242,19 @@ class SamplePorosityRegressor:
                 oof_mean[te] = P.mean(axis=0)
                 oof_std[te] = P.std(axis=0) if len(P) > 1 else 0.0
             rmse = float(np.sqrt(np.mean((oof_mean - y) ** 2)))
-            tau = 0.1 * rmse
-            scores = np.abs(y - oof_mean) / (oof_std + tau)
+            folds = grouped_folds(groups, self.cv, self.random_state)
+            scale, oof_sigma = fit_error_scale(X, np.abs(y - oof_mean), SCALE_TAU_FRACTION * rmse, folds)
+            scores = np.abs(y - oof_mean) / oof_sigma
             q = conformal_multiplier(scores, self.level)
             self.interval_ = {
                 "level": float(self.level),
                 "multiplier": q,
-                "tau": tau,
-                "method": f"split-conformal on {self.cv}-fold grouped out-of-fold predictions "
-                "(whole GSDs held out)",
+                "tau": 0.0,
+                "scale": scale,
+                "method": f"normalised split-conformal on {self.cv}-fold grouped out-of-fold predictions "
+                "(whole GSDs held out); half-width multiplier x exp(clip(intercept + weights . x, min, "
+                "max)), the log-scale fitted by ridge regression on the out-of-fold errors, the scores from "
+                "out-of-fold scales",
             }
             self.oof_ = {"mean": oof_mean, "std": oof_std, "rmse": rmse}
         self.fit_time_s_ = time.perf_counter() - t0

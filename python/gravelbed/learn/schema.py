@@ -67,10 +67,19 @@ class _Range(_Strict):
     max: list[Finite]
 
 
+class _Scale(_Strict):
+    intercept: Finite
+    weights: list[Finite]
+    # bounds of the log-scale: exp(709) is the largest finite double
+    min: Annotated[float, Field(ge=-700, le=700)]
+    max: Annotated[float, Field(ge=-700, le=700)]
+
+
 class _Interval(_Strict):
     level: Annotated[float, Field(gt=0, lt=1)]
     multiplier: Annotated[float, Field(ge=0)]
     tau: Annotated[float, Field(ge=0)]
+    scale: _Scale | None = None
 
 
 class _Domain(_Strict):
@@ -130,6 +139,14 @@ def validate_model_doc(doc: Any, source: str = "model") -> None:
         more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
         raise ModelFileError(f"{source}: {field}{val}: {what}{more}") from None
     if isinstance(m.interval, dict) and m.interval:
+        try:
+            _Interval.model_validate(m.interval)
+        except ValidationError as e:
+            first = e.errors(include_url=False)[0]
+            if first["type"] != "missing" and first["loc"][0] == "scale":
+                what = first["msg"][0].lower() + first["msg"][1:]
+                field = _path(("interval", *first["loc"]))
+                raise ModelFileError(f"{source}: {field} = {_short(first.get('input'))}: {what}") from None
         raise ModelFileError(f"{source}: interval: needs level, multiplier and tau (or leave it out)")
     _check_shapes(m, source)
 
@@ -180,6 +197,12 @@ def _check_shapes(m: _ModelDoc, source: str) -> None:
         for i, row in enumerate(m.domain.points):
             if len(row) != p:
                 raise bad(f"domain.points[{i}]", f"has {len(row)} values, the model has {p} inputs")
+    sc = m.interval.scale if isinstance(m.interval, _Interval) else None
+    if sc is not None:
+        if len(sc.weights) != p:
+            raise bad("interval.scale.weights", f"has {len(sc.weights)} values, the model has {p} inputs")
+        if sc.min > sc.max:
+            raise bad("interval.scale.min", f"{sc.min!r} is above interval.scale.max = {sc.max!r}")
     edges = m.input_schema.class_edges_mm
     if edges is not None and any(b <= a for a, b in zip(edges, edges[1:], strict=False)):
         raise bad("input_schema.class_edges_mm", f"{edges} must increase")

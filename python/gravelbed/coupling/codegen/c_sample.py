@@ -91,6 +91,17 @@ def sample_c_sources(model: PortableModel, header_name: str, src_path: Path | No
         *_c_array("static const double D_MEMBER[NMEM]", s.d_member),
         f"static const double Q_INTERVAL = {_c(q)};",
         f"static const double TAU = {_c(tau)};",
+        *(
+            []
+            if s.interval_scale is None
+            else [
+                "/* error scale of the interval: exp(clip(S0 + S_W . x, S_MIN, S_MAX)) */",
+                f"static const double S0 = {_c(s.interval_scale[0])};",
+                *_c_array("static const double S_W[NFEAT]", s.interval_scale[1]),
+                f"static const double S_MIN = {_c(s.interval_scale[2])};",
+                f"static const double S_MAX = {_c(s.interval_scale[3])};",
+            ]
+        ),
         *_c_array("static const double X_LO[NFEAT]", s.lo),
         *_c_array("static const double X_HI[NFEAT]", s.hi),
         *_c_array("static const double X_MEAN[NFEAT]", s.mean),
@@ -230,7 +241,16 @@ def sample_c_sources(model: PortableModel, header_name: str, src_path: Path | No
         "    dist = sqrt(best);",
         "    if (!(dist <= GRAVELBED_DOMAIN_THRESHOLD)) ierr += GRAVELBED_WARN_FAR;",
         "    if (GRAVELBED_DOMAIN_THRESHOLD > 0.0) widen = fmax(1.0, dist / GRAVELBED_DOMAIN_THRESHOLD);",
-        "    half = Q_INTERVAL * (sqrt(var / NMEM) + TAU) * widen;",
+        *(
+            ["    half = Q_INTERVAL * (sqrt(var / NMEM) + TAU) * widen;"]
+            if s.interval_scale is None
+            else [
+                "    s = S0;",
+                "    for (i = 0; i < NFEAT; ++i) s += S_W[i] * x[i];",
+                "    if (ierr != GRAVELBED_OK) s = S_MAX; /* outside the domain: the largest scale */",
+                "    half = Q_INTERVAL * (exp(clamp(s, S_MIN, S_MAX)) + TAU) * widen;",
+            ]
+        ),
         "    *lower = clamp(*poros - half, 0.0, 1.0);",
         "    *upper = clamp(*poros + half, 0.0, 1.0);",
         "    if (*poros < PORE_EPS || *poros > 1.0 - PORE_EPS) {",

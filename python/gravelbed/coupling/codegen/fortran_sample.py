@@ -8,8 +8,9 @@ the generated module takes the sediment classes of the host model as they are �
 fractions)`` (percentiles log-linear between class edges, ``np.interp`` of the % finer curve in log D for
 the fraction finer than a size and the ½-φ class fractions), then evaluates the ensemble and the
 applicability domain as :meth:`PortableModel.predict_details <gravelbed.learn.portable.PortableModel.
-predict_details>` does: the interval half-width q·(σ + τ) is widened by max(1, distance / threshold), the
-distance being the standardised Euclidean distance to the nearest training point.
+predict_details>` does: the interval half-width q·(σ + τ) — σ the model's error scale exp(clip(a + w·x,
+min, max)) where its interval has one, else the ensemble spread — is widened by max(1, distance /
+threshold), the distance being the standardised Euclidean distance to the nearest training point.
 
 Every input of the model must be one of :data:`SAMPLE_DESCRIPTORS` (the union of both feature sets of
 :data:`gravelbed.learn.features.FEATURE_SETS`); the generated code computes all of them and gathers the
@@ -117,6 +118,11 @@ def sample_fortran_source(model: PortableModel, src_path: Path | None = None) ->
     L += _f_array("B_MEMBER", s.b_member)
     L += _f_array("D_MEMBER", s.d_member)
     L.append(f"  real(dp), parameter :: Q_INTERVAL = {_f(q)}, TAU = {_f(tau)}")
+    if s.interval_scale is not None:
+        a, w, lo, hi = s.interval_scale
+        L.append("  ! error scale of the interval: exp(min(max(S0 + sum(S_W * x), S_MIN), S_MAX))")
+        L.append(f"  real(dp), parameter :: S0 = {_f(a)}, S_MIN = {_f(lo)}, S_MAX = {_f(hi)}")
+        L += _f_array("S_W", w)
     L += _f_array("X_LO", s.lo)
     L += _f_array("X_HI", s.hi)
     L += _f_array("X_MEAN", s.mean)
@@ -318,7 +324,15 @@ def sample_fortran_source(model: PortableModel, src_path: Path | None = None) ->
         "    widen = 1.0_dp",
         "    if (.not. (dist <= GRAVELBED_DOMAIN_THRESHOLD)) ierr = ierr + GRAVELBED_WARN_FAR",
         "    if (GRAVELBED_DOMAIN_THRESHOLD > 0.0_dp) widen = max(1.0_dp, dist / GRAVELBED_DOMAIN_THRESHOLD)",
-        "    half = Q_INTERVAL * (sqrt(var / NMEM) + TAU) * widen",
+        *(
+            ["    half = Q_INTERVAL * (sqrt(var / NMEM) + TAU) * widen"]
+            if s.interval_scale is None
+            else [
+                "    s = S0 + sum(S_W * x)",
+                "    if (ierr /= GRAVELBED_OK) s = S_MAX  ! outside the domain: the largest training scale",
+                "    half = Q_INTERVAL * (exp(min(max(s, S_MIN), S_MAX)) + TAU) * widen",
+            ]
+        ),
         "    lower = min(max(poros - half, 0.0_dp), 1.0_dp)",
         "    upper = min(max(poros + half, 0.0_dp), 1.0_dp)",
         "    if (poros < PORE_EPS .or. poros > 1.0_dp - PORE_EPS) then",

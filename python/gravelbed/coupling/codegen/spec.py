@@ -363,6 +363,9 @@ class SampleExportSpec:
     interval: tuple[float, float, float]  # (level, q, tau)
     interval_method: str
     provenance: list[str]
+    # the interval's error-scale model (intercept, weights on the raw inputs, min, max of the log-scale):
+    # sigma = exp(clip(intercept + weights . x, min, max)) instead of the ensemble std; None: the std
+    interval_scale: tuple[float, np.ndarray, float, float] | None = None
 
     @property
     def n_members(self) -> int:
@@ -435,6 +438,14 @@ def sample_export_spec(model: PortableModel, src_path: Path | None = None) -> Sa
         interval=(float(iv["level"]), float(iv["multiplier"]), float(iv["tau"])),
         interval_method=comment_text(iv.get("method", "split-conformal")),
         provenance=prov,
+        interval_scale=None
+        if iv.get("scale") is None
+        else (
+            float(iv["scale"]["intercept"]),
+            np.asarray(iv["scale"]["weights"], dtype=np.float64),
+            float(iv["scale"]["min"]),
+            float(iv["scale"]["max"]),
+        ),
     )
 
 
@@ -470,9 +481,16 @@ def sample_header_comment(s: SampleExportSpec, c: str) -> list[str]:
             f"{c}   {comment_text(f)}: [{s.range_min[i]:.9g}, {s.range_max[i]:.9g}]"
             for i, f in enumerate(s.features)
         ],
-        f"{c} Interval: [max(0, p - w), min(1, p + w)], w = q*(ensemble std + tau)*max(1,",
+        f"{c} Interval: [max(0, p - w), min(1, p + w)], w = q*(sigma + tau)*max(1,",
         f"{c} distance/threshold), q = {q:.9g}, tau = {tau:.9g}, calibrated to the {lv:g} level on GSDs",
         f"{c} held out of training ({s.interval_method});",
+        f"{c} sigma = "
+        + (
+            "exp(min(max(S0 + sum_i S_W(i) x(i), S_MIN), S_MAX)), the fitted error scale"
+            " (exp(S_MAX), the largest training scale, outside the domain);"
+            if s.interval_scale is not None
+            else "the ensemble std (members' spread);"
+        ),
         f"{c} outside the domain the widening is a heuristic, not a coverage guarantee.",
         f"{c} Status codes (ierr; warning bits add up, e.g. 5 = out of range and far):",
         *[f"{c}   {v:>3d} {name}: {msg}" for name, v, msg in SAMPLE_CODES],
