@@ -100,7 +100,8 @@ class _ModelDoc(_Strict):
     target: _Target
     members: Annotated[list[_Member], Field(min_length=1, max_length=1000)]
     training_range: _Range
-    interval: _Interval | dict[str, Any] | None = None
+    # a calibrated interval, or none: left out, null or an empty mapping
+    interval: _Interval | Annotated[dict[str, Any], Field(max_length=0)] | None = None
     domain: _Domain | None = None
 
 
@@ -138,16 +139,6 @@ def validate_model_doc(doc: Any, source: str = "model") -> None:
         val = "" if first["type"] == "missing" else f" = {_short(first.get('input'))}"
         more = f" (and {len(errs) - 1} more problem(s))" if len(errs) > 1 else ""
         raise ModelFileError(f"{source}: {field}{val}: {what}{more}") from None
-    if isinstance(m.interval, dict) and m.interval:
-        try:
-            _Interval.model_validate(m.interval)
-        except ValidationError as e:
-            first = e.errors(include_url=False)[0]
-            if first["type"] != "missing" and first["loc"][0] == "scale":
-                what = first["msg"][0].lower() + first["msg"][1:]
-                field = _path(("interval", *first["loc"]))
-                raise ModelFileError(f"{source}: {field} = {_short(first.get('input'))}: {what}") from None
-        raise ModelFileError(f"{source}: interval: needs level, multiplier and tau (or leave it out)")
     _check_shapes(m, source)
 
 
