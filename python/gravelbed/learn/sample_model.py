@@ -105,15 +105,15 @@ def fit_error_scale(
         fitted = a + Xr @ w
         return {"intercept": a, "weights": w.tolist(), "min": float(fitted.min()), "max": float(fitted.max())}
 
-    def oof(alpha: float) -> np.ndarray:
+    def oof_log_scale(alpha: float) -> np.ndarray:
         out = np.empty(len(t))
         for tr, te in folds:
             out[te] = np.log(error_scale(fit(tr, alpha), X[te]))
         return out
 
-    cv = {a: float(np.mean((oof(a) - t) ** 2)) for a in SCALE_RIDGE_ALPHAS}
-    best = min(cv, key=lambda a: cv[a])
-    return {**fit(np.arange(len(t)), best), "ridge_alpha": best}, np.exp(oof(best))
+    oof = {a: oof_log_scale(a) for a in SCALE_RIDGE_ALPHAS}
+    best = min(SCALE_RIDGE_ALPHAS, key=lambda a: float(np.mean((oof[a] - t) ** 2)))
+    return {**fit(np.arange(len(t)), best), "ridge_alpha": best}, np.exp(oof[best])
 
 
 @dataclass
@@ -236,13 +236,13 @@ class SamplePorosityRegressor:
         if self.cv:
             oof_mean = np.empty(len(y))
             oof_std = np.empty(len(y))
-            for k, (tr, te) in enumerate(grouped_folds(groups, self.cv, self.random_state)):
+            folds = grouped_folds(groups, self.cv, self.random_state)
+            for k, (tr, te) in enumerate(folds):
                 f, a, b, c, d = self._fit_core(X[tr], y[tr], self.random_state + 7919 * (k + 1))
                 P = self._forward(f, X[te], a, b, c, d)
                 oof_mean[te] = P.mean(axis=0)
                 oof_std[te] = P.std(axis=0) if len(P) > 1 else 0.0
             rmse = float(np.sqrt(np.mean((oof_mean - y) ** 2)))
-            folds = grouped_folds(groups, self.cv, self.random_state)
             scale, oof_sigma = fit_error_scale(X, np.abs(y - oof_mean), SCALE_TAU_FRACTION * rmse, folds)
             scores = np.abs(y - oof_mean) / oof_sigma
             q = conformal_multiplier(scores, self.level)
