@@ -265,10 +265,26 @@ impl Simulation {
         }
         self.s.x_build.clone_from(&self.s.particles.x);
         self.disp_bound = 0.0;
+        self.build_wall_gaps();
+        self.s.needs_rebuild = false;
+        self.s.neighbor_builds += 1;
+    }
+
+    /// Each particle's clearance from the walls at the list-build positions `x_build`, with the
+    /// walls where they are now (`off_build`), m: the gather pass skips the wall work of a
+    /// particle whose clearance exceeds how far it and the walls have moved since. Called at
+    /// every build and on restore, where `x_build` comes from the checkpoint: the clearance is
+    /// a bound for any wall reference offset it is computed with, so the skips (which only
+    /// leave out work that adds nothing) keep a restored run bit for bit the uninterrupted one.
+    /// Without build positions (no list yet) the vector stays empty and nothing is skipped.
+    pub(super) fn build_wall_gaps(&mut self) {
+        self.wall_gap.clear();
+        if self.s.x_build.len() != self.s.particles.len() {
+            return;
+        }
         self.off_build = self.wall_offset();
         let ob = self.off_build;
         let walls = &self.walls;
-        self.wall_gap.clear();
         self.wall_gap.par_extend(
             self.s
                 .x_build
@@ -277,8 +293,6 @@ impl Simulation {
                 .with_min_len(GAP_MIN_LEN)
                 .map(|(&xb, &r)| walls.min_inside_distance(sub(xb, ob)) - r),
         );
-        self.s.needs_rebuild = false;
-        self.s.neighbor_builds += 1;
     }
 
     /// Recompute `wall_mask` from the wall histories (after restore and reordering).

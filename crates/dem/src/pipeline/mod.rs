@@ -107,10 +107,11 @@ pub struct Simulation {
     /// Per particle, distance of its surface from the nearest wall at the last neighbour-list
     /// build (`x_build`, walls at `off_build`), m. Between builds a particle moves at most
     /// `disp_bound`, so with the wall displacement since the build this bounds its wall
-    /// distance from below and lets the wall loop skip particles far from every wall. Empty
-    /// (no skipping) until the first build after a restore or an insertion.
+    /// distance from below and lets the wall loop skip particles far from every wall. Set at
+    /// every build and on restore (`build_wall_gaps`); after an insertion its length no longer
+    /// matches and nothing is skipped until the next build.
     wall_gap: Vec<f64>,
-    /// Wall offset at the last neighbour-list build, m.
+    /// Wall offset when `wall_gap` was computed (the last list build, or the restore), m.
     off_build: [f64; 3],
     /// Largest displacement of any particle since the last list build at the current
     /// positions, m (0 right after a build; infinite while unknown): the particle part of the
@@ -229,6 +230,7 @@ impl Simulation {
         };
         sim.build_indices();
         sim.build_wall_mask();
+        sim.build_wall_gaps();
         sim
     }
 
