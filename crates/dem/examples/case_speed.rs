@@ -5,8 +5,8 @@
 //! then fines by random sequential insertion, seed 7), run STEPS steps on 2 threads, write the
 //! checkpoint CK.
 //! `case_speed run CK STEPS THREADS [WARM]` — restore CK, run WARM steps (default 0, not
-//! measured: until the first list build after a restore the wall loop cannot skip grains far
-//! from the walls, so a window that starts at a restore over-weights the walls), then STEPS
+//! measured: warms the caches; before bc991ef the wall loop could not skip grains far from the
+//! walls until the first list build after a restore, which WARM also covered), then STEPS
 //! steps (the part to profile: `measured`), print particle-steps/s, builds, pairs and a hash of
 //! the final state in id order (equal hashes = bit-identical results).
 //! `GB_SKIN_FRAC=1.0` (prep): skin = 1.0 x the smallest radius instead of the engine's default.
