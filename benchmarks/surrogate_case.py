@@ -6,9 +6,10 @@
 crates/surrogate has no JSON reader (it takes the folded weights from Python), so this writes what
 ``PortableModel`` hands to ``gravelbed._dem``: the folded network (A, c, the ensemble-mean B and d, and the
 block-diagonal members' B and d), the applicability domain (standardised training points, mean, scale,
-range bounds, threshold), the input-check arguments (fraction columns, tolerance) and the raw training
-rows (the domain's points in input units, fractions clipped at 0 as the benchmark does), each as
-little-endian float64 ``NAME.f64`` plus ``meta.txt`` with the shapes."""
+range bounds, threshold), the bounds of the training-range test (tolerance included), the input-check
+arguments (fraction columns, tolerance) and the raw training rows (the domain's points in input units,
+fractions clipped at 0 as the benchmark does), each as little-endian float64 ``NAME.f64`` plus ``meta.txt``
+with the shapes."""
 
 from __future__ import annotations
 
@@ -41,6 +42,9 @@ def main(out: str) -> None:
         "lo": D.lo,
         "hi": D.hi,
         "train_x": X,
+        # the training-range bounds of predict's range test (tolerance included, as PortableModel)
+        "range_lo": m.train_min - m._range_tol(),
+        "range_hi": m.train_max + m._range_tol(),
     }
     for name, a in arrays.items():
         np.ascontiguousarray(a, dtype="<f8").tofile(d / f"{name}.f64")

@@ -148,26 +148,38 @@ def test_thread_counts_give_identical_bits(precision):
 def test_the_switch_picks_the_evaluator(monkeypatch):
     calls = []
     real = rust_evaluator()
+    real_checked = evaluator._rust_checked_forward("rust")
 
     def spy(*args, **kw):
-        calls.append(kw)
+        calls.append(("folded_forward", kw))
         return real(*args, **kw)
 
+    def spy_checked(*args, **kw):
+        calls.append(("checked_forward", kw))
+        return real_checked(*args, **kw)
+
     monkeypatch.setattr(evaluator, "_rust_forward", spy)
+    monkeypatch.setattr(evaluator, "_rust_checked", spy_checked)
     m = load_model(MODEL)
     X = np.array([[0.01, 0.3, 0.7], [0.02, 0.6, 0.4]])
     fast = m.predict(X)
-    assert calls == [{"threads": None, "precision": "f32"}]  # the default ("auto") takes Rust, in f32
+    # the default ("auto") takes Rust, in f32: checks and network in one call
+    assert calls == [("checked_forward", {"threads": None, "precision": "f32"})]
+    assert np.array_equal(m.predict(X, validate=False), fast)  # unchecked: the network alone
+    assert calls[-1] == ("folded_forward", {"threads": None, "precision": "f32"})
     monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "numpy")
     ref = m.predict(X)
-    assert len(calls) == 1  # forced to numpy: Rust not called
+    assert len(calls) == 2  # forced to numpy: Rust not called
     assert np.max(np.abs(fast - ref)) <= 1e-6  # f32 against the float64 reference
     m.evaluator = "rust"  # the model's own setting wins over the module default
     m.threads = 2
     m.precision = "f64"
     assert np.max(np.abs(m.predict(X) - ref)) <= 1e-12
-    assert calls[-1] == {"threads": 2, "precision": "f64"}
+    assert calls[-1] == ("checked_forward", {"threads": 2, "precision": "f64"})
     m.precision = None
+    monkeypatch.setattr(evaluator, "_rust_checked", None)  # an extension without checked_forward
+    assert np.max(np.abs(m.predict(X) - ref)) <= 1e-6  # the separate calls
+    assert calls[-1] == ("folded_forward", {"threads": 2, "precision": "f32"})
     monkeypatch.setattr(evaluator, "_rust_forward", None)  # an extension without folded_forward
     m.evaluator = None
     monkeypatch.setattr(evaluator, "DEFAULT_EVALUATOR", "auto")

@@ -1,5 +1,6 @@
 //! The surrogate evaluator's calls: `folded_forward` (the folded network, GIL released, a cached
-//! pool per `threads`), `check_inputs`, the `DomainIndex` class and `folded_forward_kernel`.
+//! pool per `threads`), `check_inputs`, the `DomainIndex` class, `checked_forward` (checks, range,
+//! domain flag and network in one pass) and `folded_forward_kernel`.
 use crate::EngineError;
 use gravelbed_surrogate as surrogate;
 use numpy::{AllowTypeChange, PyArray1, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
@@ -70,15 +71,7 @@ pub(crate) fn folded_forward<'py>(
     precision: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
     let err = |e: surrogate::EvalError| PyValueError::new_err(format!("folded_forward: {e}"));
-    let precision = match precision {
-        "f64" => surrogate::Precision::F64,
-        "f32" => surrogate::Precision::F32,
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "folded_forward: `precision`: must be \"f64\" or \"f32\", got {other:?}"
-            )))
-        }
-    };
+    let precision = parse_precision("folded_forward", precision)?;
     if threads == Some(0) {
         return Err(PyValueError::new_err(
             "folded_forward: `threads`: must be >= 1 or None (all cores)",
@@ -124,6 +117,108 @@ fn in_pool<T: Send>(
     }))
 }
 
+/// The first problem of the input checks as `(problem, row, col, value, count)` (see
+/// `check_inputs`).
+type ProblemTuple = (Option<&'static str>, usize, usize, f64, usize);
+
+fn problem_tuple(problem: &Option<surrogate::InputProblem>) -> ProblemTuple {
+    match *problem {
+        None => (None, 0, 0, 0.0, 0),
+        Some(surrogate::InputProblem::NonFinite { row, col }) => {
+            (Some("nonfinite"), row, col, 0.0, 1)
+        }
+        Some(surrogate::InputProblem::Negative { row, frac, value }) => {
+            (Some("negative"), row, frac, value, 1)
+        }
+        Some(surrogate::InputProblem::Sum { row, sum, count }) => (Some("sum"), row, 0, sum, count),
+    }
+}
+
+/// `precision` of the evaluator calls: "f64" or "f32" (`what` names the call in the error).
+fn parse_precision(what: &str, precision: &str) -> PyResult<surrogate::Precision> {
+    match precision {
+        "f64" => Ok(surrogate::Precision::F64),
+        "f32" => Ok(surrogate::Precision::F32),
+        other => Err(PyValueError::new_err(format!(
+            "{what}: `precision`: must be \"f64\" or \"f32\", got {other:?}"
+        ))),
+    }
+}
+
+/// The whole prediction of a sample-level model in one pass over chunks of rows (crates/surrogate
+/// `Predict`): the input checks, the training-range test (`range_lo`, `range_hi`: bounds with
+/// their tolerance; None: not tested), the applicability-domain flag (`domain`: a `DomainIndex`;
+/// None: not tested) and the folded network y = tanh(X A + c) B + d, GIL released. Returns
+/// `(problem, col_min, col_max, (out_of_range, outside_domain, outside_domain_range), y)` with
+/// `problem` the tuple of `check_inputs` (when its kind is not None, the counts and y are
+/// unspecified) and y (n, m) float64: the same values as the separate calls.
+#[pyfunction]
+#[pyo3(signature = (X, A, c, B, d, fraction_idx, tol, range_lo=None, range_hi=None, domain=None, threads=None, precision="f64"))]
+#[allow(non_snake_case, clippy::too_many_arguments, clippy::type_complexity)]
+pub(crate) fn checked_forward<'py>(
+    py: Python<'py>,
+    X: FloatArray<'py>,
+    A: FloatArray<'py>,
+    c: FloatArray<'py>,
+    B: FloatArray<'py>,
+    d: FloatArray<'py>,
+    fraction_idx: Vec<usize>,
+    tol: f64,
+    range_lo: Option<FloatArray<'py>>,
+    range_hi: Option<FloatArray<'py>>,
+    domain: Option<Bound<'py, DomainIndex>>,
+    threads: Option<usize>,
+    precision: &str,
+) -> PyResult<(
+    ProblemTuple,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    (usize, usize, usize),
+    Bound<'py, PyAny>,
+)> {
+    let err = |e: surrogate::EvalError| PyValueError::new_err(format!("checked_forward: {e}"));
+    let precision = parse_precision("checked_forward", precision)?;
+    let (x_shape, x) = dense::<2>(&X, "X", "(n, p)")?;
+    let (a_shape, a) = dense::<2>(&A, "A", "(p, H)")?;
+    let (_, c) = dense::<1>(&c, "c", "(H,)")?;
+    let (b_shape, b) = dense::<2>(&B, "B", "(H, m)")?;
+    let (_, d) = dense::<1>(&d, "d", "(m,)")?;
+    let net = surrogate::FoldedNet::new(&a, a_shape, &c, &b, b_shape, &d).map_err(err)?;
+    net.check_input_shape(x_shape).map_err(err)?;
+    let range = match (&range_lo, &range_hi) {
+        (Some(lo), Some(hi)) => Some((
+            dense::<1>(lo, "range_lo", "(p,)")?.1,
+            dense::<1>(hi, "range_hi", "(p,)")?.1,
+        )),
+        (None, None) => None,
+        _ => {
+            return Err(PyValueError::new_err(
+                "checked_forward: `range_lo` and `range_hi` go together (both or neither)",
+            ))
+        }
+    };
+    let index = domain.as_ref().map(|dm| &dm.get().inner);
+    let pr = surrogate::Predict {
+        net: &net,
+        precision,
+        fraction_idx: &fraction_idx,
+        tol,
+        range: range.as_ref().map(|(lo, hi)| (&lo[..], &hi[..])),
+        domain: index,
+    };
+    let mut y = vec![0.0f64; x_shape[0] * net.outputs()];
+    let s = in_pool(py, threads, "checked_forward", || pr.run(&x, &mut y))?.map_err(err)?;
+    Ok((
+        problem_tuple(&s.checks.problem),
+        PyArray1::from_vec(py, s.checks.col_min),
+        PyArray1::from_vec(py, s.checks.col_max),
+        (s.out_of_range, s.outside_domain, s.outside_domain_range),
+        PyArray1::from_vec(py, y)
+            .reshape([x_shape[0], net.outputs()])?
+            .into_any(),
+    ))
+}
+
 /// One-pass input checks of a surrogate's rows (see crates/surrogate `check_inputs`): returns
 /// `(problem, row, col, value, count, col_min, col_max)` with `problem` None, "nonfinite",
 /// "negative" (`col`: position in `fraction_idx`) or "sum" (`value`: the sum, `count`: rows off).
@@ -151,16 +246,7 @@ pub(crate) fn check_inputs<'py>(
         surrogate::check_inputs(&x, shape[1], &fraction_idx, tol, true)
     })?
     .map_err(err)?;
-    let (kind, row, col, value, count) = match summary.problem {
-        None => (None, 0, 0, 0.0, 0),
-        Some(surrogate::InputProblem::NonFinite { row, col }) => {
-            (Some("nonfinite"), row, col, 0.0, 1)
-        }
-        Some(surrogate::InputProblem::Negative { row, frac, value }) => {
-            (Some("negative"), row, frac, value, 1)
-        }
-        Some(surrogate::InputProblem::Sum { row, sum, count }) => (Some("sum"), row, 0, sum, count),
-    };
+    let (kind, row, col, value, count) = problem_tuple(&summary.problem);
     Ok((
         kind,
         row,

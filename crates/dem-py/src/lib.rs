@@ -54,6 +54,7 @@ fn _dem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluator::folded_forward, m)?)?;
     m.add_function(wrap_pyfunction!(evaluator::folded_forward_kernel, m)?)?;
     m.add_function(wrap_pyfunction!(evaluator::check_inputs, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluator::checked_forward, m)?)?;
     m.add_class::<evaluator::DomainIndex>()?;
     Ok(())
 }

@@ -10,8 +10,11 @@
 //! benchmarks/bench_surrogate.py draws them) with a fixed generator, then one stage runs once on
 //! the calling thread: `network` (the ensemble-mean network, what `predict` evaluates),
 //! `members` (the K member outputs), `checks` (the one-pass input checks), `domain` (the
-//! flag-only applicability-domain search), `all` (the four), or `none` (only the row generation,
-//! to subtract). `kernel`: `best` (default), `avx512`, `avx2`, `portable`.
+//! flag-only applicability-domain search), `all` (the four), `separate` (what `predict` ran
+//! before the fused pass: checks, range, domain flag and f32 network one after the other over
+//! all rows), `predict` (the same in one pass over chunks, [`Predict`]; chunk rows from the
+//! environment variable `PREDICT_CHUNK`, default [`predict::CHUNK_ROWS`]), or `none` (only the
+//! row generation, to subtract). `kernel`: `best` (default), `avx512`, `avx2`, `portable`.
 //!
 //! Instructions per stage, reproducible on a loaded machine (valgrind has no AVX-512, so under it
 //! `best` is AVX2):
@@ -22,7 +25,9 @@
 //!
 //! minus the same with `none`, divided by the rows. Without valgrind the example also prints the
 //! wall-clock and CPU time of the stage (best of `repeat`, default 3), which is the only figure for AVX-512.
-use gravelbed_surrogate::{check_inputs, DomainIndex, FoldedNet, Kernel, Precision};
+use gravelbed_surrogate::{
+    check_inputs, predict, DomainIndex, FoldedNet, Kernel, Precision, Predict,
+};
 use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
@@ -126,6 +131,18 @@ fn main() {
     )
     .unwrap();
     let train = read_f64(dir, "train_x");
+    let (range_lo, range_hi) = (read_f64(dir, "range_lo"), read_f64(dir, "range_hi"));
+    let chunk: usize = std::env::var("PREDICT_CHUNK").map_or(predict::CHUNK_ROWS, |s| {
+        s.parse().expect("PREDICT_CHUNK rows")
+    });
+    let fused = Predict {
+        net: &mean_net,
+        precision: Precision::F32,
+        fraction_idx: &frac,
+        tol,
+        range: Some((&range_lo, &range_hi)),
+        domain: Some(&index),
+    };
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut x = vec![0.0; n * p];
     for row in x.chunks_exact_mut(p) {
@@ -213,6 +230,22 @@ fn main() {
                 err(&a, &y1),
                 err(&b, &yk)
             );
+        }
+        "separate" => {
+            let s = check_inputs(&x, p, &frac, tol, false).unwrap();
+            assert!(s.problem.is_none(), "{:?}", s.problem);
+            let within = s.col_min.iter().zip(&range_lo).all(|(v, l)| v >= l)
+                && s.col_max.iter().zip(&range_hi).all(|(v, h)| v <= h);
+            let (_, inside) = index.inside_with(kernel, false, &x).unwrap();
+            mean_net
+                .forward_precision(Precision::F32, kernel, false, &x, &mut y1)
+                .unwrap();
+            sink += y1[n / 2] + inside.iter().filter(|&&b| b).count() as f64 + f64::from(within);
+        }
+        "predict" => {
+            let s = fused.run_with(kernel, false, chunk, &x, &mut y1).unwrap();
+            assert!(s.checks.problem.is_none(), "{:?}", s.checks.problem);
+            sink += y1[n / 2] + (n - s.outside_domain) as f64 + s.out_of_range as f64;
         }
         "none" => {}
         s => panic!("unknown stage {s}"),

@@ -46,8 +46,11 @@ pub struct InputSummary {
     pub col_max: Vec<f64>,
 }
 
+/// The checks of a run of consecutive rows: the first row of each kind of problem (absolute row
+/// numbers), the rows whose sum is off, and the column extremes. Chunks are merged in row order
+/// ([`merge`]), which is what makes the answer independent of the chunking.
 #[derive(Clone)]
-struct Part {
+pub(crate) struct Part {
     nonfinite: Option<(usize, usize)>,
     negative: Option<(usize, usize, f64)>,
     bad_sum: Option<(usize, f64)>,
@@ -103,7 +106,7 @@ fn part(x: &[f64], row0: usize, p: usize, frac: &[usize], tol: f64) -> Part {
     pt
 }
 
-fn merge(mut a: Part, b: Part) -> Part {
+pub(crate) fn merge(mut a: Part, b: Part) -> Part {
     a.nonfinite = a.nonfinite.or(b.nonfinite);
     a.negative = a.negative.or(b.negative);
     a.bad_sum = a.bad_sum.or(b.bad_sum);
@@ -222,8 +225,68 @@ fn part_avx512<const NC: usize>(
     pt
 }
 
-/// The checks of one chunk with `kernel` (available: checked by the caller).
-fn part_with(kernel: Kernel, x: &[f64], row0: usize, p: usize, frac: &[usize], tol: f64) -> Part {
+impl Part {
+    /// Whether these rows hold any problem (non-finite, negative fraction or sum off).
+    pub(crate) fn has_problem(&self) -> bool {
+        self.nonfinite.is_some() || self.negative.is_some() || self.bad_sum.is_some()
+    }
+
+    /// Whether any row lies outside `[lo, hi]` in some input (from the column extremes: exact for
+    /// rows without NaN, which is all rows when there is no problem).
+    pub(crate) fn extremes_within(&self, lo: &[f64], hi: &[f64]) -> bool {
+        self.lo.iter().zip(lo).all(|(v, l)| v >= l) && self.hi.iter().zip(hi).all(|(v, h)| v <= h)
+    }
+
+    /// The summary of all the rows (the merge of every chunk): the first problem in the
+    /// reference's order, and the column extremes.
+    pub(crate) fn summary(self) -> InputSummary {
+        let problem = if let Some((row, col)) = self.nonfinite {
+            Some(InputProblem::NonFinite { row, col })
+        } else if let Some((row, frac, value)) = self.negative {
+            Some(InputProblem::Negative { row, frac, value })
+        } else {
+            self.bad_sum.map(|(row, sum)| InputProblem::Sum {
+                row,
+                sum,
+                count: self.bad_count,
+            })
+        };
+        InputSummary {
+            problem,
+            col_min: self.lo,
+            col_max: self.hi,
+        }
+    }
+}
+
+/// Check the arguments of [`check_inputs_with`] (and of the fused prediction): `x` whole rows of
+/// `p`, every fraction index < p.
+pub(crate) fn check_args(x: &[f64], p: usize, fraction_idx: &[usize]) -> Result<(), EvalError> {
+    if p == 0 || !x.len().is_multiple_of(p) {
+        return Err(EvalError::Shape {
+            arg: "X",
+            message: format!("{} values are not whole rows of {p} inputs", x.len()),
+        });
+    }
+    if let Some(&i) = fraction_idx.iter().find(|&&i| i >= p) {
+        return Err(EvalError::Shape {
+            arg: "fraction_idx",
+            message: format!("column {i} is not one of the {p} inputs"),
+        });
+    }
+    Ok(())
+}
+
+/// The checks of one chunk with `kernel` (available: checked by the caller); `row0` is the
+/// chunk's first row in the whole input.
+pub(crate) fn part_with(
+    kernel: Kernel,
+    x: &[f64],
+    row0: usize,
+    p: usize,
+    frac: &[usize],
+    tol: f64,
+) -> Part {
     match kernel {
         // SAFETY: callers only pass kernels with `is_available()` true.
         #[cfg(target_arch = "x86_64")]
@@ -268,18 +331,7 @@ pub fn check_inputs_with(
     if !kernel.is_available() {
         return Err(EvalError::KernelUnavailable(kernel));
     }
-    if p == 0 || !x.len().is_multiple_of(p) {
-        return Err(EvalError::Shape {
-            arg: "X",
-            message: format!("{} values are not whole rows of {p} inputs", x.len()),
-        });
-    }
-    if let Some(&i) = fraction_idx.iter().find(|&&i| i >= p) {
-        return Err(EvalError::Shape {
-            arg: "fraction_idx",
-            message: format!("column {i} is not one of the {p} inputs"),
-        });
-    }
+    check_args(x, p, fraction_idx)?;
     let n = x.len() / p;
     let pt = if !parallel || n <= CHUNK_ROWS {
         part_with(kernel, x, 0, p, fraction_idx, tol)
@@ -291,20 +343,5 @@ pub fn check_inputs_with(
             .collect();
         parts.into_iter().reduce(merge).expect("at least one chunk")
     };
-    let problem = if let Some((row, col)) = pt.nonfinite {
-        Some(InputProblem::NonFinite { row, col })
-    } else if let Some((row, frac, value)) = pt.negative {
-        Some(InputProblem::Negative { row, frac, value })
-    } else {
-        pt.bad_sum.map(|(row, sum)| InputProblem::Sum {
-            row,
-            sum,
-            count: pt.bad_count,
-        })
-    };
-    Ok(InputSummary {
-        problem,
-        col_min: pt.lo,
-        col_max: pt.hi,
-    })
+    Ok(pt.summary())
 }

@@ -78,6 +78,7 @@ mod error;
 mod kernel;
 mod kernel32;
 mod net;
+pub mod predict;
 
 pub use activation::{logistic, logistic_with, tanh, EXP2_16THS};
 pub use checks::{check_inputs, check_inputs_with, InputProblem, InputSummary};
@@ -86,6 +87,7 @@ pub use error::EvalError;
 pub use kernel::Kernel;
 pub use kernel32::{logistic32, logistic32_with};
 pub use net::{FoldedNet, Precision};
+pub use predict::{Predict, PredictSummary};
 
 /// Rows evaluated together by one tile of the AVX-512 kernel (the AVX2 kernel's tiles have 8, the
 /// portable one's 4): the innermost dimension, two AVX-512 registers per hidden unit.

@@ -119,6 +119,7 @@ PRECISIONS = ("f32", "f64")
 DEFAULT_PRECISION = "f32"
 _RUST_UNSET = object()
 _rust_forward: Any = _RUST_UNSET
+_rust_checked: Any = _RUST_UNSET
 
 
 def rust_evaluator():
@@ -151,6 +152,28 @@ def _resolve_evaluator(evaluator: str | None):
     return fn
 
 
+def _resolve_precision(precision: str | None) -> str:
+    """``precision`` (None → :data:`DEFAULT_PRECISION`) after checking it is one of :data:`PRECISIONS`."""
+    prec = DEFAULT_PRECISION if precision is None else precision
+    if prec not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {prec!r}")
+    return prec
+
+
+def _rust_checked_forward(evaluator: str | None):
+    """``gravelbed._dem.checked_forward`` (the input checks, range test, domain flag and network in one
+    pass over row chunks, crates/surrogate ``predict``) when ``evaluator`` picks Rust and the extension
+    has it, else None (the separate calls; looked up once)."""
+    global _rust_checked
+    if _resolve_evaluator(evaluator) is None:
+        return None
+    if _rust_checked is _RUST_UNSET:
+        from .. import _dem
+
+        _rust_checked = getattr(_dem, "checked_forward", None)
+    return _rust_checked
+
+
 def folded_forward(
     X,
     A,
@@ -173,9 +196,7 @@ def folded_forward(
     ``precision`` (None → :data:`DEFAULT_PRECISION`, see :data:`PRECISIONS`): the Rust evaluator's
     arithmetic; numpy is always float64."""
     X = np.asarray(X, dtype=np.float64)
-    prec = DEFAULT_PRECISION if precision is None else precision
-    if prec not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {prec!r}")
+    prec = _resolve_precision(precision)
     fn = _resolve_evaluator(evaluator)
     if fn is not None:
         return fn(X, A, c, B, d, threads=threads, precision=prec)

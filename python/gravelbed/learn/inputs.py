@@ -111,6 +111,15 @@ def _check_values(
     if fn is None:
         return _check_values_numpy(M, features, fraction_idx, tol)
     kind, r, c, value, count, cmin, cmax = fn(M, list(fraction_idx), tol, threads=threads)
+    _raise_problem((kind, r, c, value, count), features, fraction_idx, tol)
+    return cmin, cmax
+
+
+def _raise_problem(problem: tuple, features: list[str], fraction_idx: list[int], tol: float) -> None:
+    """Raise the InputError of the first problem ``(kind, row, col, value, count)`` that the Rust checks
+    found (``gravelbed._dem.check_inputs`` and ``checked_forward``); nothing when ``kind`` is None. The
+    messages are those of the numpy reference :func:`_check_values_numpy`."""
+    kind, r, c, value, count = problem
     if kind == "nonfinite":
         raise InputError(f"non-finite input (NaN or inf) at row {r}, column {features[c]!r}")
     if kind == "negative":
@@ -124,7 +133,6 @@ def _check_values(
             f"fractions {names} sum to {value:.6g} at row {r} (and {count - 1} more "
             f"rows off): they must sum to 1 within ±{tol:g}"
         )
-    return cmin, cmax
 
 
 def _check_values_numpy(M: np.ndarray, features: list[str], fraction_idx: list[int], tol: float):

@@ -48,7 +48,16 @@ import numpy as np
 
 from ..grains.classes import PAPER_CLASS_EDGES_MM  # re-exported: its home is gravelbed.grains.classes
 from ..io.atomic import atomic_write_text
-from .evaluator import EVALUATORS, _normal_quantile, fold_network, folded_forward, mlp_forward, rust_evaluator
+from .evaluator import (
+    EVALUATORS,
+    _normal_quantile,
+    _resolve_precision,
+    _rust_checked_forward,
+    fold_network,
+    folded_forward,
+    mlp_forward,
+    rust_evaluator,
+)
 from .features import FRICTION_RANGE
 from .inputs import (
     InputError,
@@ -56,6 +65,7 @@ from .inputs import (
     _check_values,
     _col_reduce,
     _is_sample,
+    _raise_problem,
     check_factors,
     sample_model_inputs,
 )
@@ -271,19 +281,71 @@ class PortableModel:
         if stats is None:
             stats = (_col_reduce(M, np.minimum), _col_reduce(M, np.maximum))
         oor = self.out_of_range(M, stats)
-        if oor.any():
+        self._range_warning(M.shape[0], int(oor.sum()), stats, stacklevel=4)
+        return oor
+
+    def _range_warning(self, n: int, n_out: int, stats, stacklevel: int) -> None:
+        """:class:`OutOfTrainingRangeWarning` when ``n_out`` of the ``n`` rows lie outside the training
+        range, naming the inputs whose column extremes ``stats`` pass it."""
+        if n_out:
             tol = self._range_tol()
             lo = stats[0] < self.train_min - tol
             hi = stats[1] > self.train_max + tol
             names = [f for f, a, b in zip(self.features, lo, hi, strict=True) if a or b]
             warnings.warn(
-                f"{int(oor.sum())} of {M.shape[0]} input rows lie outside the training range "
+                f"{n_out} of {n} input rows lie outside the training range "
                 f"(in {names}); the surrogate only holds inside it "
                 f"(min {self.train_min.tolist()}, max {self.train_max.tolist()})",
                 OutOfTrainingRangeWarning,
-                stacklevel=3,
+                stacklevel=stacklevel,
             )
-        return oor
+
+    def _checked_forward(self, X, B: np.ndarray, d: np.ndarray, warn: bool) -> np.ndarray | None:
+        """The network's outputs on checked inputs X in one pass of the Rust core
+        (``gravelbed._dem.checked_forward``: per chunk of rows, while it is in cache, the input checks,
+        with ``warn`` the training-range test and the domain flag, then the network), raising and warning
+        exactly as :meth:`_prepare`, :meth:`_warn_range` and :meth:`_warn_domain` do one after the other
+        (the same messages and counts, tested); None when the Rust evaluator is not picked, the extension
+        lacks the call, or the domain test cannot run in Rust (the caller then takes the separate path).
+        Only for :meth:`predict` and :meth:`predict_members` (two levels of ``stacklevel``)."""
+        fn = _rust_checked_forward(self.evaluator)
+        if fn is None:
+            return None
+        index = None
+        if warn and self.domain is not None:
+            from .domain import _use_rust
+
+            if self.domain.points.shape[1] != len(self.features) or not _use_rust(self.evaluator):
+                return None
+            index = self.domain._index
+        M = _as_matrix(X, self.features)
+        if M.shape[0] == 0:
+            raise InputError("input has no rows")
+        lo = hi = None
+        if warn:
+            rtol = self._range_tol()
+            lo, hi = self.train_min - rtol, self.train_max + rtol
+        tol = self.fraction_sum_tolerance
+        problem, cmin, cmax, (n_oor, n_out, n_far), y = fn(
+            M,
+            self._A,
+            self._c,
+            B,
+            d,
+            self._fraction_idx,
+            tol,
+            lo,
+            hi,
+            index,
+            threads=self.threads,
+            precision=_resolve_precision(self.precision),
+        )
+        _raise_problem(problem, self.features, self._fraction_idx, tol)
+        if warn:
+            self._range_warning(M.shape[0], n_oor, (cmin, cmax), stacklevel=4)
+            if self.domain is not None:
+                self._outside_warning(M.shape[0], n_out, n_far, stacklevel=4)
+        return y
 
     def _forward(self, M: np.ndarray, B: np.ndarray, d: np.ndarray) -> np.ndarray:
         return folded_forward(
@@ -299,8 +361,10 @@ class PortableModel:
 
     def predict_members(self, X, validate: bool = True) -> np.ndarray:
         """Raw (unclipped) predictions of every ensemble member, shape (K, n)."""
-        M = self.prepare(X, validate)
-        return self._forward(M, self._B, self._d).T
+        y = self._checked_forward(X, self._B, self._d, warn=False) if validate else None
+        if y is None:
+            y = self._forward(self.prepare(X, validate), self._B, self._d)
+        return y.T
 
     def _clip(self, p: np.ndarray, warn: bool) -> tuple[np.ndarray, np.ndarray]:
         if p.size and _PORE_EPS <= p.min() and p.max() <= 1.0 - _PORE_EPS:  # fast path
@@ -342,12 +406,14 @@ class PortableModel:
             For a mis-shaped input, missing columns, non-finite values, negative fractions or fractions
             that do not sum to 1 (± the model's tolerance), when ``validate``.
         """
-        M, stats = self._prepare(X, validate)
-        if warn:
-            self._warn_range(M, stats)
-            self._warn_domain(M)
-        p = self._forward(M, self._Bmean, self._dmean)[:, 0]
-        return self._clip(p, warn)[0]
+        y = self._checked_forward(X, self._Bmean, self._dmean, warn) if validate else None
+        if y is None:  # the separate stages (numpy, or no fused call in the extension)
+            M, stats = self._prepare(X, validate)
+            if warn:
+                self._warn_range(M, stats)
+                self._warn_domain(M)
+            y = self._forward(M, self._Bmean, self._dmean)
+        return self._clip(y[:, 0], warn)[0]
 
     def predict_details(self, X, level: float | None = None, validate: bool = True, warn: bool = True):
         """dict: porosity, lower, upper (interval at ``level``), std (ensemble spread),
@@ -430,16 +496,20 @@ class PortableModel:
             self._warn_outside(M, self.domain.flags(M, evaluator=self.evaluator, threads=self.threads))
 
     def _warn_outside(self, M: np.ndarray, dom: dict[str, np.ndarray]) -> None:
-        out = ~dom["inside"]
-        if out.any():
-            far = ~dom["in_range"]
+        n_out = int((~dom["inside"]).sum())
+        self._outside_warning(M.shape[0], n_out, int((~dom["in_range"]).sum()) if n_out else 0, stacklevel=5)
+
+    def _outside_warning(self, n: int, n_out: int, n_far: int, stacklevel: int) -> None:
+        """:class:`OutsideDomainWarning` when ``n_out`` of the ``n`` rows lie outside the domain, ``n_far``
+        of them outside its input range."""
+        if n_out:
             warnings.warn(
-                f"{int(out.sum())} of {M.shape[0]} input rows lie outside the model's training domain "
-                f"({int(far.sum())} outside the input range, the others farther than "
+                f"{n_out} of {n} input rows lie outside the model's training domain "
+                f"({n_far} outside the input range, the others farther than "
                 f"{self.domain.threshold:.3g} (standardised) from every training GSD); their porosity "
                 f"is an extrapolation and their interval is widened by distance / threshold",
                 OutsideDomainWarning,
-                stacklevel=4,
+                stacklevel=stacklevel,
             )
 
     def interval_halfwidth(
