@@ -1,8 +1,14 @@
 //! The single-precision evaluator ([`Precision::F32`](crate::Precision)): the folded network with
 //! its first layer and activation in `f32` (16 lanes per AVX-512 register, 8 per AVX2 one, twice
-//! the f64 kernels' lanes), the second layer summed in `f32` over a unit group of 16 and in `f64`
-//! across groups, from the `f64` output bias. Inputs arrive as `f64` and are rounded to `f32`
-//! tile by tile; outputs are `f64`.
+//! the f64 kernels' lanes), from the `f64` output bias. Inputs arrive as `f64` and are rounded to
+//! `f32`; outputs are `f64`. The AVX2 and portable kernels hold 8 rows per register (a tile of
+//! rows x 8 units, inputs transposed per tile) and sum the second layer in `f32` over a unit
+//! group of 16 and in `f64` across groups; the AVX-512 kernel holds 16 hidden units per register
+//! (no transposition: a row's inputs are broadcast) and sums each output in `f32` over all its
+//! units, see `rows32_avx512`. Profiled on the shipped model (perf, one core, 4000 rows), the
+//! earlier AVX-512 tiles of 16 rows x 16 units spent about a third of their time on the
+//! transposition (scalar conversions and stores) and the per-block zero scan rather than on
+//! multiply-adds; the units-in-lanes kernel brings 105-140 ns per row to about 70.
 //!
 //! Why: in f64 the shipped model needs ≈ 1000 port-0/5 operations per row on AVX-512 (380 FMAs for
 //! layer 1, 600 for 160 logistic values), at best 4e6 rows/s per core at 2.0 GHz; in f32 the same
@@ -16,7 +22,8 @@
 //! e^r by a degree-5 polynomial (relative error 1.9e-7 in f32), and the reciprocal of
 //! g = 1 + e^-u: `vrcp14ps` and one Newton step on AVX-512 (relative error 2^-28 before rounding),
 //! a division elsewhere. So the AVX-512 kernel differs from the AVX2 and portable ones by the
-//! rounding of the reciprocal (<= 2 ulp of f32 per hidden value; tested to 1e-6 on the outputs),
+//! rounding of the reciprocal (<= 2 ulp of f32 per hidden value) and of its output sums (another
+//! order; tested to 1e-5 on the outputs),
 //! while each kernel gives the same bits for any thread count, chunking and position of a row
 //! (every row takes the same operations; skipping an input that is zero in every row of a block
 //! adds exactly nothing, as in f64).
@@ -134,6 +141,40 @@ fn logistic32_avx512(u: std::arch::x86_64::__m512) -> std::arch::x86_64::__m512 
     }
 }
 
+/// [`logistic32_avx512`] on N registers, step by step across them (N independent chains in flight:
+/// the steps of one chain depend on each other); the same bits per register.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn logistic32_avx512_n<const N: usize>(
+    u: [std::arch::x86_64::__m512; N],
+) -> [std::arch::x86_64::__m512; N] {
+    use std::arch::x86_64::*;
+    // SAFETY: as logistic32_avx512
+    unsafe {
+        let one = _mm512_set1_ps(1.0);
+        let uc = u.map(|u| {
+            _mm512_min_ps(
+                _mm512_set1_ps(U_MAX),
+                _mm512_max_ps(_mm512_set1_ps(U_MIN), u),
+            )
+        });
+        let t = uc.map(|uc| _mm512_fmadd_ps(uc, _mm512_set1_ps(-LOG2E), _mm512_set1_ps(MAGIC)));
+        let k = t.map(|t| _mm512_sub_ps(t, _mm512_set1_ps(MAGIC)));
+        let r: [__m512; N] =
+            std::array::from_fn(|i| _mm512_fnmsub_ps(k[i], _mm512_set1_ps(LN2), uc[i]));
+        let mut p = [_mm512_set1_ps(EXP_POLY[5]); N];
+        for &cf in EXP_POLY[..5].iter().rev() {
+            for (p, &r) in p.iter_mut().zip(&r) {
+                *p = _mm512_fmadd_ps(*p, r, _mm512_set1_ps(cf));
+            }
+        }
+        let g: [__m512; N] =
+            std::array::from_fn(|i| _mm512_add_ps(_mm512_scalef_ps(p[i], k[i]), one));
+        let y = g.map(|g| _mm512_rcp14_ps(g));
+        std::array::from_fn(|i| _mm512_fmadd_ps(y[i], _mm512_fnmadd_ps(g[i], y[i], one), y[i]))
+    }
+}
+
 impl Kernel {
     /// Apply the f32 activation of this kernel to every value in place (for tests: the same bits
     /// as the f32 evaluator computes).
@@ -196,17 +237,267 @@ fn logistic32_slice_avx512(v: &mut [f32]) {
     }
 }
 
+/// Rows of one layer-2 tile of the AVX-512 kernel (lanes of the reduced outputs).
+#[cfg(target_arch = "x86_64")]
+const TILE32: usize = 16;
+/// Rows per register block of the AVX-512 first layer (8 rows x up to 3 unit vectors = 24
+/// accumulators of the 32 registers).
+#[cfg(target_arch = "x86_64")]
+const BLOCK32: usize = 8;
+/// Inputs per row whose zero test is a bit mask (more inputs: none is skipped).
+#[cfg(target_arch = "x86_64")]
+const MASK_INPUTS: usize = 64;
+
+/// The f32 evaluator on AVX-512 with the hidden units in the lanes: per row the inputs are
+/// rounded to f32 (8 per `vcvtpd2ps`, no transposition), and per block of [`BLOCK32`] rows each
+/// input that is nonzero in some row of the block is broadcast and multiplied into the row's
+/// unit vectors (16 units per register, up to 3 registers per row in one pass over the inputs:
+/// 24 accumulators, each weight vector loaded once per block), from the bias c, inputs in
+/// order; the activation is applied to whole unit vectors. Layer 2 per tile of [`TILE32`] rows
+/// and output k: per row the products b_kj h_j over the output's unit range (a lane mask: units
+/// outside it are exactly 0 whatever h is) summed over the unit vectors in f32, then the 16 lanes
+/// of every row reduced by one fixed tree (lanes l and l + 8, then l + 4, l + 2, l + 1: the
+/// same order for every row, wherever it sits in the tile), 16 rows at once by shuffles; the
+/// f32 sum is added to the f64 bias d2[k].
+///
+/// The first layer gives the same bits as the tile kernels (the same fused multiply-adds in
+/// the same order; a skipped zero input adds exactly nothing); layer 2 sums in another order
+/// than [`layer2_generic`], so AVX-512 differs from AVX2 by f32 rounding (tested).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 fn rows32_avx512(net: &FoldedNet, x: &[f64], out: &mut [f64]) {
-    // 16 rows in one register per unit, 16 units: 16 accumulators of the 32 registers
-    rows32_generic::<16, 16, 256>(
-        net,
-        x,
-        out,
-        |xt, w, _off, c, s| group_avx512(xt, w, c, s),
-        |s, b| layer2_avx512(s, b),
-    )
+    use std::arch::x86_64::*;
+    let (p, m) = (net.inputs, net.outputs);
+    let hp = net.c32.len();
+    let groups = hp / UNIT_TILE32;
+    let n = x.len() / p;
+    let pr = p.div_ceil(UNIT_TILE32) * UNIT_TILE32; // f32 per row of the converted tile
+    let mut xr = vec![0.0f32; TILE32 * pr];
+    let mut h = vec![_mm512_setzero_ps(); TILE32 * groups]; // h[r * groups + g]
+                                                            // per output k: the unit vectors ga..gb its range touches, and from l2_off[k] on their
+                                                            // weights and lane masks (units outside the range masked off)
+    let mut l2 = Vec::with_capacity(m);
+    let (mut l2_b, mut l2_mask) = (Vec::new(), Vec::new());
+    for (k, &(j0, j1)) in net.ranges.iter().enumerate() {
+        let (ga, gb) = (j0 / UNIT_TILE32, j1.div_ceil(UNIT_TILE32));
+        l2.push((ga, gb, l2_b.len()));
+        for g in ga..gb {
+            let mut mask: __mmask16 = 0;
+            for l in 0..UNIT_TILE32 {
+                let j = g * UNIT_TILE32 + l;
+                if j >= j0 && j < j1 {
+                    mask |= 1 << l;
+                }
+            }
+            // SAFETY: 16 f32 of b32 (hp is a multiple of 16, g < hp / 16)
+            l2_b.push(unsafe { _mm512_loadu_ps(net.b32.as_ptr().add(k * hp + g * 16)) });
+            l2_mask.push(mask);
+        }
+    }
+    let all_inputs: u64 = if p >= 64 { u64::MAX } else { (1u64 << p) - 1 };
+    let skip = net.skip_zeros && p <= MASK_INPUTS;
+    for t0 in (0..n).step_by(TILE32) {
+        let rows = TILE32.min(n - t0);
+        // inputs rounded to f32, row by row (the rows past the end of a short last tile are 0)
+        if rows < TILE32 {
+            xr[rows * pr..].iter_mut().for_each(|v| *v = 0.0);
+        }
+        let mut nz = [0u64; TILE32 / BLOCK32];
+        for r in 0..rows {
+            let src = &x[(t0 + r) * p..(t0 + r + 1) * p];
+            let dst = &mut xr[r * pr..(r + 1) * pr];
+            let bits = match p.div_ceil(8) {
+                1 => convert_row_avx512::<1>(src, dst, skip),
+                2 => convert_row_avx512::<2>(src, dst, skip),
+                3 => convert_row_avx512::<3>(src, dst, skip),
+                4 => convert_row_avx512::<4>(src, dst, skip),
+                5 => convert_row_avx512::<5>(src, dst, skip),
+                6 => convert_row_avx512::<6>(src, dst, skip),
+                7 => convert_row_avx512::<7>(src, dst, skip),
+                8 => convert_row_avx512::<8>(src, dst, skip),
+                _ => {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        *d = v as f32;
+                    }
+                    all_inputs
+                }
+            };
+            nz[r / BLOCK32] |= if skip { bits } else { all_inputs };
+        }
+        for (blk, &mask) in nz.iter().enumerate() {
+            if blk * BLOCK32 >= rows {
+                break;
+            }
+            let xb = &xr[blk * BLOCK32 * pr..(blk + 1) * BLOCK32 * pr];
+            let hb = &mut h[blk * BLOCK32 * groups..(blk + 1) * BLOCK32 * groups];
+            let mut g0 = 0;
+            while g0 < groups {
+                let gn = (groups - g0).min(3);
+                match gn {
+                    3 => layer1_block_avx512::<3>(net, xb, pr, mask, p, g0, groups, hb),
+                    2 => layer1_block_avx512::<2>(net, xb, pr, mask, p, g0, groups, hb),
+                    _ => layer1_block_avx512::<1>(net, xb, pr, mask, p, g0, groups, hb),
+                }
+                g0 += gn;
+            }
+        }
+        for (k, &(ga, gb, off)) in l2.iter().enumerate() {
+            let mut v = [_mm512_setzero_ps(); TILE32];
+            let (bk, mk) = (&l2_b[off..off + gb - ga], &l2_mask[off..off + gb - ga]);
+            for (r, vr) in v.iter_mut().enumerate() {
+                let hr = &h[r * groups + ga..r * groups + gb];
+                let mut acc = _mm512_maskz_mul_ps(mk[0], hr[0], bk[0]);
+                for ((&hv, &bv), &mv) in hr.iter().zip(bk).zip(mk).skip(1) {
+                    acc = _mm512_mask3_fmadd_ps(hv, bv, acc, mv);
+                }
+                *vr = acc;
+            }
+            let t = reduce16_avx512(&v);
+            let d = _mm512_set1_pd(net.d2[k]);
+            let lo = _mm512_add_pd(d, _mm512_cvtps_pd(_mm512_castps512_ps256(t)));
+            let hi = _mm512_add_pd(
+                d,
+                _mm512_cvtps_pd(_mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(
+                    _mm512_castps_pd(t),
+                ))),
+            );
+            let mut y = [0.0f64; TILE32];
+            // SAFETY: y is 16 f64
+            unsafe {
+                _mm512_storeu_pd(y.as_mut_ptr(), lo);
+                _mm512_storeu_pd(y.as_mut_ptr().add(8), hi);
+            }
+            for (r, &v) in y.iter().take(rows).enumerate() {
+                out[(t0 + r) * m + k] = v;
+            }
+        }
+    }
+}
+
+/// One row's `NC * 8 >= p` inputs rounded to f32 into `dst` (8 per `vcvtpd2ps`, the last
+/// register masked to the row), and (when `skip`) the bit mask of its nonzero inputs (NaN counts
+/// as nonzero; -0 as zero).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn convert_row_avx512<const NC: usize>(src: &[f64], dst: &mut [f32], skip: bool) -> u64 {
+    use std::arch::x86_64::*;
+    let p = src.len();
+    debug_assert!(p.div_ceil(8) == NC && dst.len() >= NC * 8);
+    let mut bits = 0u64;
+    for c8 in 0..NC {
+        let k: __mmask8 = if c8 + 1 < NC {
+            0xff
+        } else {
+            ((1u32 << (p - 8 * c8)) - 1) as __mmask8
+        };
+        // SAFETY: the mask reads inputs 8 c8.. < p of the row; 8 f32 fit in dst (NC 8 <= pr)
+        unsafe {
+            let v = _mm512_maskz_loadu_pd(k, src.as_ptr().add(8 * c8));
+            _mm256_storeu_ps(dst.as_mut_ptr().add(8 * c8), _mm512_cvtpd_ps(v));
+            if skip {
+                let nzk = _mm512_mask_cmp_pd_mask::<_CMP_NEQ_UQ>(k, v, _mm512_setzero_pd());
+                bits |= u64::from(nzk) << (8 * c8);
+            }
+        }
+    }
+    bits
+}
+
+/// Layer 1 and the activation of one block of [`BLOCK32`] rows (`xb`: their f32 inputs, `pr`
+/// per row) for the unit vectors g0..g0 + G: acc = c, then for each input i set in `mask` (in
+/// order) acc += x_i a_i by fused multiply-adds; h[r * groups + g] = logistic(acc).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+fn layer1_block_avx512<const G: usize>(
+    net: &FoldedNet,
+    xb: &[f32],
+    pr: usize,
+    mask: u64,
+    p: usize,
+    g0: usize,
+    groups: usize,
+    h: &mut [std::arch::x86_64::__m512],
+) {
+    use std::arch::x86_64::*;
+    debug_assert!(xb.len() == BLOCK32 * pr && h.len() == BLOCK32 * groups);
+    // SAFETY (loads): c32 and a32 hold `groups` vectors of 16 per bias / input row
+    let c: [__m512; G] =
+        std::array::from_fn(|g| unsafe { _mm512_loadu_ps(net.c32.as_ptr().add((g0 + g) * 16)) });
+    let mut acc = [c; BLOCK32];
+    // raw pointers, no bounds checks: a panic path in the loop would keep the accumulators in
+    // memory (stored after every multiply-add)
+    let (a, xp) = (net.a32.as_ptr(), xb.as_ptr());
+    // SAFETY: i < p, so a32[((g0 + g) p + i) 16 ..+16] (g0 + g < groups) and xb[r pr + i]
+    // (r < BLOCK32, i < p <= pr) are in bounds
+    let step = |acc: &mut [[__m512; G]; BLOCK32], i: usize| unsafe {
+        let w: [__m512; G] =
+            std::array::from_fn(|g| _mm512_loadu_ps(a.add(((g0 + g) * p + i) * 16)));
+        for (r, ar) in acc.iter_mut().enumerate() {
+            let xv = _mm512_set1_ps(*xp.add(r * pr + i));
+            for (av, &wv) in ar.iter_mut().zip(&w) {
+                *av = _mm512_fmadd_ps(xv, wv, *av);
+            }
+        }
+    };
+    if p <= MASK_INPUTS {
+        let mut bits = mask;
+        while bits != 0 {
+            step(&mut acc, bits.trailing_zeros() as usize);
+            bits &= bits - 1;
+        }
+    } else {
+        for i in 0..p {
+            step(&mut acc, i);
+        }
+    }
+    for (r, ar) in acc.iter().enumerate() {
+        for (g, av) in logistic32_avx512_n(*ar).into_iter().enumerate() {
+            h[r * groups + g0 + g] = av;
+        }
+    }
+}
+
+/// The 16 lanes of each of 16 vectors summed into lane r of one vector (v[r] -> lane r), by a
+/// fixed tree: lanes l + l ^ 8 first (l < 8), then the partials of lanes l, l + 4, then l + 2,
+/// then l + 1 — the same pairing for every vector.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn reduce16_avx512(v: &[std::arch::x86_64::__m512; 16]) -> std::arch::x86_64::__m512 {
+    use std::arch::x86_64::*;
+    // level 1: w[a] lanes 0-7 = v[2a] l + (l + 8), lanes 8-15 = v[2a + 1] likewise
+    let w: [__m512; 8] = std::array::from_fn(|a| {
+        let (x, y) = (v[2 * a], v[2 * a + 1]);
+        _mm512_add_ps(
+            _mm512_shuffle_f32x4::<0x44>(x, y),
+            _mm512_shuffle_f32x4::<0xEE>(x, y),
+        )
+    });
+    // level 2: z[b] 128-bit block q = row 4b + q, 4 partials (pairs l, l + 4 of the 8)
+    let z: [__m512; 4] = std::array::from_fn(|b| {
+        let (x, y) = (w[2 * b], w[2 * b + 1]);
+        _mm512_add_ps(
+            _mm512_shuffle_f32x4::<0x88>(x, y),
+            _mm512_shuffle_f32x4::<0xDD>(x, y),
+        )
+    });
+    // level 3: s[c] block q = [row 8c + q: 2 partials, row 8c + 4 + q: 2 partials]
+    let s: [__m512; 2] = std::array::from_fn(|c| {
+        let (x, y) = (z[2 * c], z[2 * c + 1]);
+        _mm512_add_ps(
+            _mm512_shuffle_ps::<0x44>(x, y),
+            _mm512_shuffle_ps::<0xEE>(x, y),
+        )
+    });
+    // level 4: block q = [row q, row 4 + q, row 8 + q, row 12 + q]
+    let t = _mm512_add_ps(
+        _mm512_shuffle_ps::<0x88>(s[0], s[1]),
+        _mm512_shuffle_ps::<0xDD>(s[0], s[1]),
+    );
+    // lane 4q + u holds row q + 4u: gather lane r = row r
+    let idx = _mm512_setr_epi32(0, 4, 8, 12, 1, 5, 9, 13, 2, 6, 10, 14, 3, 7, 11, 15);
+    _mm512_permutexvar_ps(idx, t)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -298,45 +589,6 @@ fn layer2_generic<const FMA: bool, const R: usize>(s: &[[f32; R]], b: &[f32]) ->
             *a = madd32::<FMA>(bj, v, *a);
         }
     }
-    y
-}
-
-/// Layer 1 and the activation of one AVX-512 tile: 16 rows, 16 units, in registers.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn group_avx512(xt: &[[f32; 16]], w: &[f32], c: &[f32; 16], s: &mut [f32; 256]) {
-    use std::arch::x86_64::*;
-    let mut v = [_mm512_setzero_ps(); 16];
-    for (vj, &cj) in v.iter_mut().zip(c) {
-        *vj = _mm512_set1_ps(cj);
-    }
-    for (col, wi) in xt.iter().zip(w.chunks_exact(16)) {
-        // SAFETY: col is 16 f32
-        let xv = unsafe { _mm512_loadu_ps(col.as_ptr()) };
-        for (vj, &wj) in v.iter_mut().zip(wi) {
-            *vj = _mm512_fmadd_ps(xv, _mm512_set1_ps(wj), *vj);
-        }
-    }
-    for (sj, vj) in s.chunks_exact_mut(16).zip(v) {
-        // SAFETY: sj is 16 f32
-        unsafe { _mm512_storeu_ps(sj.as_mut_ptr(), logistic32_avx512(vj)) };
-    }
-}
-
-/// [`layer2_generic`] (fused) for AVX-512, 16 rows.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn layer2_avx512(s: &[[f32; 16]], b: &[f32]) -> [f32; 16] {
-    use std::arch::x86_64::*;
-    let mut acc = _mm512_setzero_ps();
-    for (h, &bj) in s.iter().zip(b) {
-        // SAFETY: h is 16 f32
-        let hv = unsafe { _mm512_loadu_ps(h.as_ptr()) };
-        acc = _mm512_fmadd_ps(_mm512_set1_ps(bj), hv, acc);
-    }
-    let mut y = [0.0f32; 16];
-    // SAFETY: y is 16 f32
-    unsafe { _mm512_storeu_ps(y.as_mut_ptr(), acc) };
     y
 }
 

@@ -32,14 +32,22 @@
 //!   needed and the library runs on any x86-64 (and any other architecture, portably);
 //! * row chunks of [`CHUNK_ROWS`] run in parallel on the current rayon pool;
 //! * in [`Precision::F32`] (what `gravelbed` predicts with by default) the first layer and the
-//!   activation run in single precision: 16 rows per AVX-512 register instead of 8, 16 units per
-//!   tile, an f32 logistic (exponential by a degree-5 polynomial and `vscalefps`, reciprocal by
-//!   `vrcp14ps` and one Newton step; a division in the AVX2 and portable kernels), the output sum
-//!   in f32 within a group of 16 units and in f64 across groups from the f64 bias. Inputs are
-//!   rounded to f32 per tile (so values beyond f32's range, |x| > 3.4e38, overflow), outputs are
-//!   f64. On the shipped model the outputs are within 1.8e-8 (mean) and 4.3e-8 (members) of the
-//!   f64 kernels, 1.6x fewer CPU-seconds per row on AVX-512. [`Precision::F64`] keeps the
-//!   double-precision kernels (the reference of the tests here, and `precision="f64"` in Python).
+//!   activation run in single precision, with an f32 logistic (exponential by a degree-5
+//!   polynomial and `vscalefps`, reciprocal by `vrcp14ps` and one Newton step; a division in the
+//!   AVX2 and portable kernels). On AVX-512 the hidden units lie in the lanes (16 units per
+//!   register, a row's inputs converted 8 at a time and broadcast, blocks of 8 rows x 3 unit
+//!   registers in 24 accumulators, zero inputs of a block skipped), and each output is summed in
+//!   f32 over its units (lane-masked) and over the 16 lanes by a fixed tree, 16 rows at once;
+//!   AVX2 and portable keep tiles of rows x 8 units, the output sum in f32 within a group of 16
+//!   units and in f64 across groups. Inputs are rounded to f32 (so values beyond f32's range,
+//!   |x| > 3.4e38, overflow), the output bias and outputs are f64. On the shipped model the
+//!   AVX-512 outputs are within 1.7e-8 (mean) and 3.3e-8 (members) of the f64 kernels (training
+//!   rows and mixtures, 2e5 rows each), at about 70 ns per row on one core against 105-140 for the
+//!   earlier rows-in-lanes tiles. [`Precision::F64`] keeps the double-precision kernels (the
+//!   reference of the tests here, and `precision="f64"` in Python).
+//! * [`Predict`] runs a whole sample-level prediction (input checks, training-range count,
+//!   applicability-domain flag, network) chunk by chunk while the chunk is in L2 (module
+//!   [`predict`]).
 //!
 //! (The vectorised [`tanh`] of the earlier evaluator stays available, with its accuracy tests.)
 //!
@@ -54,7 +62,8 @@
 //! the portable kernel on x86-64 (no FMA) differs from them by rounding only (<= 1e-14 in the
 //! tests). In f32 the same holds per kernel (any thread count, chunking, position), AVX2 and the
 //! portable kernel with FMA give the same bits, and AVX-512 differs from them by the rounding of
-//! its reciprocal (<= 1e-5 asserted on random networks). The tests check all of these.
+//! its reciprocal and the order of its output sums (<= 1e-5 asserted on random networks). The
+//! tests check all of these.
 //!
 //! ```
 //! use gravelbed_surrogate::FoldedNet;
@@ -68,8 +77,8 @@
 //! One module per job: [`activation`](crate::tanh) (`tanh`, `logistic`), `error` ([`EvalError`]),
 //! `kernel` ([`Kernel`] and the tiled evaluator compiled per instruction set), `kernel32` (the
 //! f32 evaluator and [`logistic32`]), `net`
-//! ([`FoldedNet`]: weights, shape checks, forward pass), [`checks`] and [`domain`]; every public
-//! name is re-exported here.
+//! ([`FoldedNet`]: weights, shape checks, forward pass), [`checks`], [`domain`] and [`predict`]
+//! (the fused prediction); every public name is re-exported here.
 
 mod activation;
 pub mod checks;

@@ -517,3 +517,64 @@ fn f32_skipping_zero_inputs_changes_no_bit_and_nan_propagates() {
         assert!(err <= 1e-5, "{kernel:?}: {err:e}");
     }
 }
+
+#[test]
+fn f32_units_in_lanes_kernel_for_every_input_and_unit_count() {
+    // the AVX-512 f32 kernel converts a row 8 inputs at a time (the last register masked), tests
+    // zeros with a 64-bit mask (beyond 64 inputs none is skipped) and runs up to 3 unit vectors
+    // per pass: input counts around 8, 16, 64 and unit counts around 16, 48 cover every branch
+    let mut rng = Rng(29);
+    for (p, h, m) in [
+        (1, 5, 1),
+        (8, 16, 2),
+        (9, 17, 1),
+        (16, 40, 1),
+        (17, 48, 5),
+        (33, 49, 3),
+        (63, 40, 1),
+        (64, 33, 2),
+        (65, 40, 1),
+        (70, 100, 5),
+    ] {
+        let case = Case::random(&mut rng, p, h, m);
+        let net = case.net();
+        let n = 2 * CHUNK_ROWS + 45;
+        let mut x = rng.vec(n * p, -3.0, 3.0);
+        // zeros: whole inputs in some blocks of 8 rows, single values elsewhere, a -0
+        for (r, row) in x.chunks_exact_mut(p).enumerate() {
+            for (i, v) in row.iter_mut().enumerate() {
+                if (i % 3 == 0 && (r / 8) % 2 == 0) || (r * 7 + i) % 11 == 0 {
+                    *v = if (r + i) % 4 == 0 { -0.0 } else { 0.0 };
+                }
+            }
+        }
+        let want = case.naive(&x);
+        let bound = (p as f64 + 8.0) * f64::from(f32::EPSILON) / 2.0 * f32_scale(&case, &x);
+        for kernel in Kernel::available() {
+            let reference = eval32(&net, kernel, false, &x);
+            let err = max_abs_diff(&reference, &want);
+            assert!(
+                err <= bound,
+                "p {p} H {h} m {m} {kernel:?}: {err:e} > {bound:e}"
+            );
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap();
+            let y = pool.install(|| eval32(&net, kernel, true, &x));
+            assert_eq!(
+                bits(&y),
+                bits(&reference),
+                "p {p} H {h} {kernel:?} 2 threads"
+            );
+            for r in (0..n).step_by(37) {
+                let alone = eval32(&net, kernel, false, &x[r * p..(r + 1) * p]);
+                assert_eq!(
+                    bits(&alone),
+                    bits(&reference[r * m..(r + 1) * m]),
+                    "p {p} H {h} {kernel:?} row {r}"
+                );
+            }
+        }
+    }
+}
