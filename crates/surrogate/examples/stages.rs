@@ -13,8 +13,9 @@
 //! flag-only applicability-domain search), `all` (the four), `separate` (what `predict` ran
 //! before the fused pass: checks, range, domain flag and f32 network one after the other over
 //! all rows), `predict` (the same in one pass over chunks, [`Predict`]; chunk rows from the
-//! environment variable `PREDICT_CHUNK`, default [`predict::CHUNK_ROWS`]), or `none` (only the
-//! row generation, to subtract). `kernel`: `best` (default), `avx512`, `avx2`, `portable`.
+//! environment variable `PREDICT_CHUNK`, default [`predict::CHUNK_ROWS`]), `separate2` and
+//! `predict2` (the same two on all cores: the global rayon pool), or `none` (only the row
+//! generation, to subtract). `kernel`: `best` (default), `avx512`, `avx2`, `portable`.
 //!
 //! Instructions per stage, reproducible on a loaded machine (valgrind has no AVX-512, so under it
 //! `best` is AVX2):
@@ -246,6 +247,21 @@ fn main() {
             let s = fused.run_with(kernel, false, chunk, &x, &mut y1).unwrap();
             assert!(s.checks.problem.is_none(), "{:?}", s.checks.problem);
             sink += y1[n / 2] + (n - s.outside_domain) as f64 + s.out_of_range as f64;
+        }
+        "separate2" => {
+            // the separate calls, each in parallel on the global pool (all cores)
+            let s = check_inputs(&x, p, &frac, tol, true).unwrap();
+            assert!(s.problem.is_none(), "{:?}", s.problem);
+            let (_, inside) = index.inside(&x).unwrap();
+            mean_net
+                .forward_precision(Precision::F32, kernel, true, &x, &mut y1)
+                .unwrap();
+            sink += y1[n / 2] + inside.iter().filter(|&&b| b).count() as f64;
+        }
+        "predict2" => {
+            let s = fused.run_with(kernel, true, chunk, &x, &mut y1).unwrap();
+            assert!(s.checks.problem.is_none(), "{:?}", s.checks.problem);
+            sink += y1[n / 2] + (n - s.outside_domain) as f64;
         }
         "none" => {}
         s => panic!("unknown stage {s}"),

@@ -5,10 +5,15 @@
 //! the current rayon pool.
 //!
 //! Why: run as separate calls, each of the three passes streams the 200-byte rows of the
-//! shipped model (25 inputs) from memory again: at 10^6 rows (200 MB) each pass costs about
-//! 30-120 ns per row more than on the same rows in cache. A chunk of 1024 rows is 200 kB, which
-//! stays in the 1 MB L2 of the project's machine together with the weights, the domain's
-//! k-d tree and the chunk's outputs.
+//! shipped model (25 inputs) from memory again: at 10^6 rows (200 MB) each stage cost 30-140 ns
+//! per row more than on 4000 rows. A chunk of 1024 rows is 200 kB, which stays in the 1 MB L2 of
+//! the project's machine together with the weights, the domain's k-d tree and the chunk's
+//! outputs. Measured (benchmarks/README.md, session 12), the fused pass is within the noise of
+//! the separate calls (2 cores, 10^6 rows: 4.4-4.6e6 against 4.2-4.6e6 rows/s on training rows):
+//! most of the 10^6-row excess of the domain flag, the largest stage, is apparently not memory
+//! traffic (a likely cause, not verified without hardware counters: on 4000 rows repeated, the
+//! branch predictor learns the search's branches), so little of it is saved. Chunk sizes
+//! 256-4096 gave the same within the noise.
 //!
 //! The answer is that of the separate calls, whatever the chunking and the thread count: the
 //! chunks' checks are merged in row order (the first problem, its row, column, value and count
@@ -124,25 +129,46 @@ impl Predict<'_> {
         let run = |c: usize, xc: &[f64], oc: &mut [f64]| {
             self.chunk(kernel, xc, c * chunk_rows, oc, &stop)
         };
-        let total = if !parallel || n <= chunk_rows {
-            run(0, x, out)?
-        } else {
-            let parts: Vec<ChunkOut> = x
-                .par_chunks(chunk_rows * p)
-                .zip(out.par_chunks_mut(chunk_rows * m))
+        let (xs, os) = (chunk_rows * p, chunk_rows * m);
+        let parts: Vec<ChunkOut> = if n == 0 {
+            vec![run(0, x, out)?]
+        } else if m == 0 {
+            // no outputs: the checks and counts alone
+            let each = |(c, xc): (usize, &[f64])| run(c, xc, &mut []);
+            if parallel {
+                x.par_chunks(xs)
+                    .enumerate()
+                    .map(each)
+                    .collect::<Result<_, _>>()?
+            } else {
+                x.chunks(xs)
+                    .enumerate()
+                    .map(each)
+                    .collect::<Result<_, _>>()?
+            }
+        } else if !parallel || n <= chunk_rows {
+            // chunk by chunk on this thread (each chunk's stages while it is in cache)
+            x.chunks(xs)
+                .zip(out.chunks_mut(os))
                 .enumerate()
                 .map(|(c, (xc, oc))| run(c, xc, oc))
-                .collect::<Result<_, _>>()?;
-            parts
-                .into_iter()
-                .reduce(|a, b| ChunkOut {
-                    part: merge(a.part, b.part),
-                    out_of_range: a.out_of_range + b.out_of_range,
-                    outside: a.outside + b.outside,
-                    far: a.far + b.far,
-                })
-                .expect("at least two chunks")
+                .collect::<Result<_, _>>()?
+        } else {
+            x.par_chunks(xs)
+                .zip(out.par_chunks_mut(os))
+                .enumerate()
+                .map(|(c, (xc, oc))| run(c, xc, oc))
+                .collect::<Result<_, _>>()?
         };
+        let total = parts
+            .into_iter()
+            .reduce(|a, b| ChunkOut {
+                part: merge(a.part, b.part),
+                out_of_range: a.out_of_range + b.out_of_range,
+                outside: a.outside + b.outside,
+                far: a.far + b.far,
+            })
+            .expect("at least one chunk");
         Ok(PredictSummary {
             checks: total.part.summary(),
             out_of_range: total.out_of_range,

@@ -306,3 +306,30 @@ fn fused_prediction_refuses_misfit_arguments() {
     let got = pr.run(&[], &mut []).unwrap();
     assert_eq!(got.checks.problem, None);
 }
+
+#[test]
+fn fused_prediction_without_outputs_still_checks_every_chunk() {
+    let mut rng = Rng(11);
+    let m = model(&mut rng);
+    let frac: Vec<usize> = (0..NFRAC).collect();
+    let n = 3000;
+    let mut x = queries(&mut rng, &m, n);
+    x[2500 * P + 3] = -0.5; // a problem in the third chunk
+    let h = 40;
+    let a = vec![0.5; P * h];
+    let none = FoldedNet::new(&a, [P, h], &vec![0.0; h], &[], [h, 0], &[]).unwrap();
+    let mut y = vec![0.0; n];
+    let want = predict(&m.net, Precision::F32, &m, &frac)
+        .run_with(Kernel::best(), false, 1024, &x, &mut y)
+        .unwrap();
+    assert!(matches!(
+        want.checks.problem,
+        Some(gravelbed_surrogate::InputProblem::Negative { row: 2500, .. })
+    ));
+    for parallel in [false, true] {
+        let got = predict(&none, Precision::F32, &m, &frac)
+            .run_with(Kernel::best(), parallel, 1024, &x, &mut [])
+            .unwrap();
+        assert_eq!(got.checks, want.checks, "parallel {parallel}");
+    }
+}
