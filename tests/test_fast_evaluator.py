@@ -269,9 +269,10 @@ def test_shipped_model_rust_equals_numpy_for_every_output_and_row_count():
 def test_f32_kernels_agree_with_the_float64_reference_on_the_shipped_model():
     """The default arithmetic of the Rust evaluator (``precision="f32"``, crates/surrogate ``kernel32``)
     on every training row of the shipped model and 20 000 mixtures of two: porosity, members and the
-    interval within 1e-6 of the numpy float64 reference (measured 2026-12-21: 1.8e-8 for the mean, 4.3e-8
-    for a member; the bound leaves a 20x margin and stays 3700x below the held-out RMSE, 3.7e-3); the
-    domain verdict and distance are not touched by the precision (the same bits)."""
+    interval within 1e-6 of the numpy float64 reference (measured 2026-12-21 with the units-in-lanes
+    AVX-512 kernel on these rows: 1.5e-8 for the mean, 3.0e-8 for a member; the bound leaves a 30x margin
+    and stays 3700x below the held-out RMSE, 3.7e-3); the domain verdict and distance are not touched by
+    the precision (the same bits)."""
     from gravelbed.learn.portable import load_shipped_model
 
     m = load_shipped_model()

@@ -13,7 +13,7 @@
 //! Why: in f64 the shipped model needs ≈ 1000 port-0/5 operations per row on AVX-512 (380 FMAs for
 //! layer 1, 600 for 160 logistic values), at best 4e6 rows/s per core at 2.0 GHz; in f32 the same
 //! work is half the vectors. The accuracy this costs is bounded and tested
-//! (tests/evaluator.rs, tests/test_fast_evaluator.py): <= 4.3e-8 in porosity measured, against the
+//! (tests/evaluator.rs, tests/test_fast_evaluator.py): <= 3.3e-8 in porosity measured, against the
 //! model's held-out RMSE of 3.7e-3.
 //!
 //! The activation [`logistic32`]: u clamped to [-87, 86] (so e^-u stays a normal number and

@@ -106,10 +106,10 @@ EVALUATORS = ("auto", "rust", "numpy")
 #: to force the reference.
 DEFAULT_EVALUATOR = "auto"
 #: Arithmetic of the Rust evaluator: ``"f32"`` evaluates the first layer and the activation in single
-#: precision (crates/surrogate ``kernel32``: twice the vector lanes, ≈ 1.6× the f64 kernels' rows per
-#: CPU-second on the shipped model; inputs, output bias, outputs and the sum across unit groups stay
-#: float64). Its error against the float64 reference is at most 1.8e-8 in porosity on the shipped
-#: model's training rows and mixtures of them on AVX-512 (4.3e-8 for single members), tested to 1e-6
+#: precision (crates/surrogate ``kernel32``: twice the vector lanes; on AVX-512 the hidden units in the
+#: lanes, ≈ 1.5–1.8× the f64 kernels' rows per CPU-second on the shipped model; inputs, output bias and
+#: outputs stay float64). Its error against the float64 reference is at most 1.7e-8 in porosity on the
+#: shipped model's training rows and mixtures of them on AVX-512 (3.3e-8 for single members), tested to 1e-6
 #: (tests/test_fast_evaluator.py) — immaterial beside the held-out RMSE of 3.7e-3 and the seed noise
 #: of 2.2e-3. ``"f64"`` runs the double-precision kernels (a few 1e-16 from the definition). The numpy
 #: evaluator is float64 whatever this says: it is the reference both are tested against.
