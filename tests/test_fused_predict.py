@@ -63,6 +63,8 @@ def test_fused_predict_equals_the_separate_calls(model, monkeypatch, precision, 
         members = _run(model, model.predict_members, M, True, monkeypatch)[0]
         members_sep = _run(model, model.predict_members, M, False, monkeypatch)[0]
         quiet, w_quiet = _run(model, model.predict, M, True, monkeypatch, warn=False)
+        details, w_details = _run(model, model.predict_details, M, True, monkeypatch)
+        details_sep, w_details_sep = _run(model, model.predict_details, M, False, monkeypatch)
     finally:
         model.evaluator = model.precision = model.threads = None
     np.testing.assert_array_equal(fused.view(np.uint64), sep.view(np.uint64))
@@ -74,6 +76,10 @@ def test_fused_predict_equals_the_separate_calls(model, monkeypatch, precision, 
     assert kinds == [portable.OutOfTrainingRangeWarning, portable.OutsideDomainWarning]
     assert all(f == __file__ for _, _, f in w_fused)
     assert w_quiet == []
+    assert details.keys() == details_sep.keys()
+    for k, v in details.items():
+        np.testing.assert_array_equal(v, details_sep[k], err_msg=k)
+    assert w_details == w_details_sep and len(w_details) == 2
 
 
 def test_fused_predict_warnings_match_numpy(model, monkeypatch):
@@ -120,7 +126,7 @@ def test_fused_predict_raises_the_separate_error(model, monkeypatch, problem):
             with monkeypatch.context() as mp:
                 if not fused:
                     mp.setattr(portable, "_rust_checked_forward", lambda evaluator: None)
-                for call in (model.predict, model.predict_members):
+                for call in (model.predict, model.predict_members, model.predict_details):
                     with pytest.raises(InputError) as exc:
                         call(M)
                     msgs.append(str(exc.value))

@@ -300,14 +300,15 @@ class PortableModel:
                 stacklevel=stacklevel,
             )
 
-    def _checked_forward(self, X, B: np.ndarray, d: np.ndarray, warn: bool) -> np.ndarray | None:
+    def _checked_forward(self, X, B: np.ndarray, d: np.ndarray, warn: bool):
         """The network's outputs on checked inputs X in one pass of the Rust core
         (``gravelbed._dem.checked_forward``: per chunk of rows, while it is in cache, the input checks,
         with ``warn`` the training-range test and the domain flag, then the network), raising and warning
         exactly as :meth:`_prepare`, :meth:`_warn_range` and :meth:`_warn_domain` do one after the other
         (the same messages and counts, tested); None when the Rust evaluator is not picked, the extension
         lacks the call, or the domain test cannot run in Rust (the caller then takes the separate path).
-        Only for :meth:`predict` and :meth:`predict_members` (two levels of ``stacklevel``)."""
+        Returns the prepared inputs M, their column extremes ``(min, max)`` and the outputs (n, m). Warns
+        only for :meth:`predict` (two levels of ``stacklevel``)."""
         fn = _rust_checked_forward(self.evaluator)
         if fn is None:
             return None
@@ -345,7 +346,7 @@ class PortableModel:
             self._range_warning(M.shape[0], n_oor, (cmin, cmax), stacklevel=4)
             if self.domain is not None:
                 self._outside_warning(M.shape[0], n_out, n_far, stacklevel=4)
-        return y
+        return M, (cmin, cmax), y
 
     def _forward(self, M: np.ndarray, B: np.ndarray, d: np.ndarray) -> np.ndarray:
         return folded_forward(
@@ -361,10 +362,10 @@ class PortableModel:
 
     def predict_members(self, X, validate: bool = True) -> np.ndarray:
         """Raw (unclipped) predictions of every ensemble member, shape (K, n)."""
-        y = self._checked_forward(X, self._B, self._d, warn=False) if validate else None
-        if y is None:
-            y = self._forward(self.prepare(X, validate), self._B, self._d)
-        return y.T
+        fused = self._checked_forward(X, self._B, self._d, warn=False) if validate else None
+        if fused is None:
+            return self._forward(self.prepare(X, validate), self._B, self._d).T
+        return fused[2].T
 
     def _clip(self, p: np.ndarray, warn: bool) -> tuple[np.ndarray, np.ndarray]:
         if p.size and _PORE_EPS <= p.min() and p.max() <= 1.0 - _PORE_EPS:  # fast path
@@ -406,13 +407,15 @@ class PortableModel:
             For a mis-shaped input, missing columns, non-finite values, negative fractions or fractions
             that do not sum to 1 (± the model's tolerance), when ``validate``.
         """
-        y = self._checked_forward(X, self._Bmean, self._dmean, warn) if validate else None
-        if y is None:  # the separate stages (numpy, or no fused call in the extension)
+        fused = self._checked_forward(X, self._Bmean, self._dmean, warn) if validate else None
+        if fused is None:  # the separate stages (numpy, or no fused call in the extension)
             M, stats = self._prepare(X, validate)
             if warn:
                 self._warn_range(M, stats)
                 self._warn_domain(M)
             y = self._forward(M, self._Bmean, self._dmean)
+        else:
+            y = fused[2]
         return self._clip(y[:, 0], warn)[0]
 
     def predict_details(self, X, level: float | None = None, validate: bool = True, warn: bool = True):
@@ -441,9 +444,17 @@ class PortableModel:
         ValueError
             If the model carries no prediction interval.
         """
-        M, stats = self._prepare(X, validate)
+        # the checks and the members' network in one Rust call where it applies (range and domain below)
+        fused = self._checked_forward(X, self._B, self._d, warn=False) if validate else None
+        if fused is None:
+            M, stats = self._prepare(X, validate)
+            P = None
+        else:
+            M, stats, y = fused
+            P = y.T
         oor = self._warn_range(M, stats) if warn else self.out_of_range(M, stats)
-        P = self._forward(M, self._B, self._d).T
+        if P is None:
+            P = self._forward(M, self._B, self._d).T
         mean = P.mean(axis=0)
         std = P.std(axis=0) if P.shape[0] > 1 else np.zeros_like(mean)
         dom = self.check_domain(M, warn=warn)
