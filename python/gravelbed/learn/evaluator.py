@@ -106,10 +106,10 @@ EVALUATORS = ("auto", "rust", "numpy")
 #: to force the reference.
 DEFAULT_EVALUATOR = "auto"
 #: Arithmetic of the Rust evaluator: ``"f32"`` evaluates the first layer and the activation in single
-#: precision (crates/surrogate ``kernel32``: twice the vector lanes, ≈ 1.6× the f64 kernels' rows per
-#: CPU-second on the shipped model; inputs, output bias, outputs and the sum across unit groups stay
-#: float64). Its error against the float64 reference is at most 1.8e-8 in porosity on the shipped
-#: model's training rows and mixtures of them on AVX-512 (4.3e-8 for single members), tested to 1e-6
+#: precision (crates/surrogate ``kernel32``: twice the vector lanes; on AVX-512 the hidden units in the
+#: lanes, ≈ 1.5–1.8× the f64 kernels' rows per CPU-second on the shipped model; inputs, output bias and
+#: outputs stay float64). Its error against the float64 reference is at most 1.7e-8 in porosity on the
+#: shipped model's training rows and mixtures of them on AVX-512 (3.3e-8 for single members), tested to 1e-6
 #: (tests/test_fast_evaluator.py) — immaterial beside the held-out RMSE of 3.7e-3 and the seed noise
 #: of 2.2e-3. ``"f64"`` runs the double-precision kernels (a few 1e-16 from the definition). The numpy
 #: evaluator is float64 whatever this says: it is the reference both are tested against.
@@ -119,6 +119,7 @@ PRECISIONS = ("f32", "f64")
 DEFAULT_PRECISION = "f32"
 _RUST_UNSET = object()
 _rust_forward: Any = _RUST_UNSET
+_rust_checked: Any = _RUST_UNSET
 
 
 def rust_evaluator():
@@ -151,6 +152,28 @@ def _resolve_evaluator(evaluator: str | None):
     return fn
 
 
+def _resolve_precision(precision: str | None) -> str:
+    """``precision`` (None → :data:`DEFAULT_PRECISION`) after checking it is one of :data:`PRECISIONS`."""
+    prec = DEFAULT_PRECISION if precision is None else precision
+    if prec not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {prec!r}")
+    return prec
+
+
+def _rust_checked_forward(evaluator: str | None):
+    """``gravelbed._dem.checked_forward`` (the input checks, range test, domain flag and network in one
+    pass over row chunks, crates/surrogate ``predict``) when ``evaluator`` picks Rust and the extension
+    has it, else None (the separate calls; looked up once)."""
+    global _rust_checked
+    if _resolve_evaluator(evaluator) is None:
+        return None
+    if _rust_checked is _RUST_UNSET:
+        from .. import _dem
+
+        _rust_checked = getattr(_dem, "checked_forward", None)
+    return _rust_checked
+
+
 def folded_forward(
     X,
     A,
@@ -173,9 +196,7 @@ def folded_forward(
     ``precision`` (None → :data:`DEFAULT_PRECISION`, see :data:`PRECISIONS`): the Rust evaluator's
     arithmetic; numpy is always float64."""
     X = np.asarray(X, dtype=np.float64)
-    prec = DEFAULT_PRECISION if precision is None else precision
-    if prec not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {prec!r}")
+    prec = _resolve_precision(precision)
     fn = _resolve_evaluator(evaluator)
     if fn is not None:
         return fn(X, A, c, B, d, threads=threads, precision=prec)
