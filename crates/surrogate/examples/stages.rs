@@ -189,6 +189,11 @@ fn main() {
                 st.box_rejects,
                 st.first_leaf
             );
+            println!(
+                "lifted bounds after a first-leaf miss: {} certified inside, {} certified outside, \
+                 {} exact distances; {} rows searched depth first",
+                st.bound_inside, st.bound_outside, st.bound_exact, st.tree_rows
+            );
             sink += ins as f64;
         }
         "error32" => {

@@ -218,7 +218,16 @@ impl DomainIndex {
             .collect();
         let lo_tol: Vec<f64> = lo.iter().zip(&tol).map(|(l, t)| l - t).collect();
         let hi_tol: Vec<f64> = hi.iter().zip(&tol).map(|(h, t)| h + t).collect();
-        let flag = FlagTree::new(points, p, &lo_tol, &hi_tol, mean, scale, threshold);
+        let flag = FlagTree::new(
+            points,
+            p,
+            &lo_tol,
+            &hi_tol,
+            mean,
+            scale,
+            threshold,
+            (&mu, &u, k),
+        );
         Ok(DomainIndex {
             p,
             k,

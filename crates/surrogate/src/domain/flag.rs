@@ -26,6 +26,7 @@
 //!
 //! Identical training rows (replicate seeds of a GSD) are kept once (they have the same `e`).
 
+use super::bound::{exact_padded, LiftBound, Query, Verdict, QL};
 use super::{DomainIndex, LANES};
 
 /// A child index with this bit set names a leaf (the rest of the bits its number).
@@ -33,6 +34,12 @@ const LEAF: u32 = 1 << 31;
 
 /// Relative margin of the cell-bound pruning (see the module documentation).
 const CAP_MARGIN: f64 = 1e-9;
+
+/// Rows per batch of the fast first leaf (see the module documentation).
+const BATCH: usize = 8;
+
+/// Deepest tree the fast first leaf's complete-tree copy is made for (2^depth entries).
+const FAST_DEPTH: usize = 20;
 
 /// An inner node: the training rows with `z[axis] <= left_hi` went to `child[0]`, those with
 /// `z[axis] >= right_lo` to `child[1]` (`left_hi < right_lo`: splits fall between distinct
@@ -53,9 +60,17 @@ pub struct FlagStats {
     pub rows: u64,
     /// Rows decided inside by the first leaf of their descent.
     pub first_leaf: u64,
-    /// Rows the training rows' box alone rejected (after a miss in the first leaf).
+    /// Rows the lifted bounds certified inside (after a miss in the first leaf).
+    pub bound_inside: u64,
+    /// Rows the lifted bounds certified outside: no training row left to look at.
+    pub bound_outside: u64,
+    /// Exact distances to the training rows the lifted bounds left (rows neither certified).
+    pub bound_exact: u64,
+    /// Rows searched depth first in the tree (when the lifted bounds cannot be used).
+    pub tree_rows: u64,
+    /// Rows the training rows' box alone rejected (in the depth-first search).
     pub box_rejects: u64,
-    /// Leaves whose LANES exact distances were computed (the first one included).
+    /// Leaves whose LANES distances were computed (the first one included).
     pub leaves: u64,
 }
 
@@ -93,6 +108,24 @@ pub(super) struct FlagTree {
     depth: usize,
     /// Whether every range bound is finite (then a row in range is finite).
     bounds_finite: bool,
+    /// `1 / scale`, rounded, padded to `pp` with 1 (the fast first leaf's standardisation).
+    inv_scale: Vec<f64>,
+    /// A lane of the fast first leaf with `e' <= e_safe` is certainly within the threshold;
+    /// `None` disables the fast first leaf (an infinite range bound, a zero threshold, a tree
+    /// deeper than [`FAST_DEPTH`]).
+    e_safe: Option<f64>,
+    /// The first descent as a complete tree of depth `fdepth` in heap order (children of i at
+    /// 2 i + 1 and 2 i + 2): split and axis of the inner positions (+inf and 0 below a shallow
+    /// leaf: always left), then the leaf at each of the 2^fdepth bottom positions.
+    fdepth: usize,
+    fsplit: Vec<f64>,
+    faxis: Vec<u32>,
+    fleaf: Vec<u32>,
+    /// The distinct training rows, padded to p4 with zeros, row-major (the lifted bounds'
+    /// candidates get their exact distances from these).
+    rows4: Vec<f64>,
+    /// The lifted bounds over the distinct training rows (`None`: see [`LiftBound::new`]).
+    lift: Option<LiftBound>,
 }
 
 /// The largest double `x` with `x.sqrt() <= t` (t >= 0, not NaN).
@@ -112,7 +145,9 @@ fn largest_sq_within(t: f64) -> f64 {
 
 impl FlagTree {
     /// The tree over the n standardised training rows `points` (n x p row-major, finite), with
-    /// the range test's bounds `lo_tol`, `hi_tol`, the standardisation and the threshold.
+    /// the range test's bounds `lo_tol`, `hi_tol`, the standardisation and the threshold, and
+    /// the lifted bounds on the principal axes `u` (p x k row-major) about `mu`.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn new(
         points: &[f64],
         p: usize,
@@ -121,6 +156,7 @@ impl FlagTree {
         mean: &[f64],
         scale: &[f64],
         threshold: f64,
+        (mu, u, k): (&[f64], &[f64], usize),
     ) -> Self {
         // distinct rows only (bitwise): duplicates cannot be split and give the same distance
         let row = |r: usize| &points[r * p..(r + 1) * p];
@@ -142,6 +178,28 @@ impl FlagTree {
             out
         };
         let e_max = largest_sq_within(threshold);
+        let bounds_finite = lo_tol.iter().chain(hi_tol).all(|v| v.is_finite());
+        // Z: the largest norm of z = (x - mean) / scale over the range box (rows out of range
+        // are not searched), with a relative allowance for the rounding of this sum
+        let z2: f64 = (0..p)
+            .map(|i| {
+                let a = (lo_tol[i] - mean[i]).abs().max((hi_tol[i] - mean[i]).abs()) / scale[i];
+                a * a
+            })
+            .sum();
+        let zb = z2.sqrt() * (1.0 + 1e-6);
+        // |z' - z| <= 3.1 u Z moves sqrt(e) by at most that, and the rounding of the sums moves
+        // e by ~(p / 4 + 3) u relative: 1e-12 (1 + Z) and 1e-9 are far above both
+        let d_safe = e_max.sqrt() * (1.0 - 1e-9) - 1e-12 * (1.0 + zb);
+        let e_safe = (bounds_finite && zb.is_finite() && d_safe > 0.0)
+            .then(|| d_safe * d_safe * (1.0 - 1e-9));
+        let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
+        let mut rows4 = vec![0.0; idx.len() * p4];
+        for (t, &r) in idx.iter().enumerate() {
+            rows4[t * p4..t * p4 + p].copy_from_slice(row(r));
+        }
+        let distinct: Vec<f64> = idx.iter().flat_map(|&r| row(r).iter().copied()).collect();
+        let lift = LiftBound::new(&distinct, p, pp, mu, u, k);
         let mut t = FlagTree {
             p,
             p4,
@@ -158,10 +216,69 @@ impl FlagTree {
             e_max,
             cap: e_max * (1.0 + CAP_MARGIN),
             depth: 0,
-            bounds_finite: lo_tol.iter().chain(hi_tol).all(|v| v.is_finite()),
+            bounds_finite,
+            inv_scale: pad(&inv_scale, 1.0),
+            e_safe,
+            fdepth: 0,
+            fsplit: Vec::new(),
+            faxis: Vec::new(),
+            fleaf: Vec::new(),
+            rows4,
+            lift,
         };
         t.root = t.split(points, &mut idx, 0);
+        if t.depth <= FAST_DEPTH {
+            t.fdepth = t.depth;
+            let inner = (1usize << t.fdepth) - 1;
+            t.fsplit = vec![f64::INFINITY; inner];
+            t.faxis = vec![0; inner];
+            t.fleaf = vec![0; inner + 1];
+            t.fill(t.root, 0, 0);
+        } else {
+            t.e_safe = None;
+        }
         t
+    }
+
+    /// Copy the subtree `node` to heap position `pos` (depth `d`) of the complete tree.
+    fn fill(&mut self, node: u32, pos: usize, d: usize) {
+        if d == self.fdepth {
+            debug_assert!(node & LEAF != 0, "the deepest leaves are at fdepth");
+            self.fleaf[pos - self.fsplit.len()] = node;
+            return;
+        }
+        let child = if node & LEAF != 0 {
+            [node; 2] // fsplit[pos] stays +inf: always left
+        } else {
+            let nd = self.nodes[node as usize];
+            self.fsplit[pos] = nd.split;
+            self.faxis[pos] = nd.axis;
+            nd.child
+        };
+        self.fill(child[0], 2 * pos + 1, d + 1);
+        self.fill(child[1], 2 * pos + 2, d + 1);
+    }
+
+    /// The leaves the first descents of the BATCH rows `zb` (pp values each) reach, level by
+    /// level so that the rows' dependent loads overlap (the same leaves as the descent of
+    /// [`near`](Self::near) on the same rows).
+    #[inline(always)]
+    fn descend_batch(&self, zb: &[f64]) -> [usize; BATCH] {
+        debug_assert!(zb.len() >= BATCH * self.pp);
+        let mut pos = [0usize; BATCH];
+        for _ in 0..self.fdepth {
+            for (r, ps) in pos.iter_mut().enumerate() {
+                debug_assert!(*ps < self.fsplit.len());
+                // SAFETY: at level d < fdepth, pos < 2^(d+1) - 1 <= fsplit.len() (= faxis's);
+                // axes are < p <= pp, and row r's values are zb[r * pp..(r + 1) * pp]
+                unsafe {
+                    let a = *self.faxis.get_unchecked(*ps) as usize;
+                    let za = *zb.get_unchecked(r * self.pp + a);
+                    *ps = 2 * *ps + 1 + usize::from(za >= *self.fsplit.get_unchecked(*ps));
+                }
+            }
+        }
+        pos.map(|ps| (self.fleaf[ps - self.fsplit.len()] & !LEAF) as usize)
     }
 
     /// Split `idx` at a gap of its widest input (the gap nearest to whole leaves of LANES rows
@@ -273,7 +390,7 @@ impl FlagTree {
         let first = node;
         let hit = leaf_hit(self.block((node & !LEAF) as usize), z, self.e_max);
         if let Some(st) = stats.as_deref_mut() {
-            st.rows += 1;
+            st.tree_rows += 1;
             st.leaves += 1;
             st.first_leaf += u64::from(hit);
         }
@@ -347,8 +464,14 @@ impl FlagTree {
 
 /// The flag-only test of the rows of `x`: `in_range` and `inside` per row (the search runs only
 /// for rows in range: `inside` needs both). `prologue(tree, row, z)`: the range test (returned)
-/// and the standardised row (into `z`, padded with zeros); `leaf_hit`, `box_sq`: see
-/// [`FlagTree::near`].
+/// and the standardised row (into `z`, padded with zeros); `prologue_fast`: the same with `z`
+/// multiplied by the reciprocal scale (`z'`); `leaf_hit`, `box_sq`: see [`FlagTree::near`];
+/// `scan`: the lifted bounds' verdict ([`LiftBound::scan_portable`]).
+///
+/// With the fast first leaf (module documentation), rows go BATCH at a time: `z'`, the descents
+/// level by level, the first leaves' passes on `z'` (a hit counts only at `e' <= e_safe`); a row
+/// that is not settled so gets the lifted bounds from `z'`, and exact distances (from the exact
+/// `z`) to the training rows they leave; without the bounds, the exact depth-first search.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn flag_rows_impl(
@@ -358,57 +481,149 @@ fn flag_rows_impl(
     inside: &mut [bool],
     mut stats: Option<&mut FlagStats>,
     prologue: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
+    prologue_fast: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
     leaf_hit: impl Fn(&[f64], &[f64], f64) -> bool,
     box_sq: impl Fn(&[f64], &[f64], Option<&mut [f64]>) -> f64,
+    scan: impl Fn(&LiftBound, &Query, &mut [u32]) -> Verdict,
 ) {
     let (p, t) = (ix.p, &ix.flag);
     let mut z = vec![0.0f64; t.pp];
     let mut off = vec![0.0f64; t.p4];
     let mut stack = Vec::with_capacity(t.depth + 1);
     let mut log = Vec::with_capacity(t.depth + 1);
-    for ((row, ir), ins) in x
-        .chunks_exact(p)
-        .zip(in_range.iter_mut())
-        .zip(inside.iter_mut())
-    {
-        let inr = prologue(t, row, &mut z);
-        *ir = inr;
-        *ins = if !inr {
-            false
-        } else if t.bounds_finite || row.iter().all(|v| v.is_finite()) {
-            t.near(
-                &z,
-                &leaf_hit,
-                &box_sq,
-                &mut off,
-                &mut stack,
-                &mut log,
-                stats.as_deref_mut(),
-            )
-        } else {
-            // (only with an infinite range bound) the distance of `check`: NaN or +inf
-            let d = if row.iter().any(|v| v.is_nan()) {
-                f64::NAN
+    let Some(e_safe) = t.e_safe else {
+        for ((row, ir), ins) in x
+            .chunks_exact(p)
+            .zip(in_range.iter_mut())
+            .zip(inside.iter_mut())
+        {
+            let inr = prologue(t, row, &mut z);
+            *ir = inr;
+            *ins = if !inr {
+                false
+            } else if t.bounds_finite || row.iter().all(|v| v.is_finite()) {
+                if let Some(st) = stats.as_deref_mut() {
+                    st.rows += 1;
+                }
+                t.near(
+                    &z,
+                    &leaf_hit,
+                    &box_sq,
+                    &mut off,
+                    &mut stack,
+                    &mut log,
+                    stats.as_deref_mut(),
+                )
             } else {
-                f64::INFINITY
+                // (only with an infinite range bound) the distance of `check`: NaN or +inf
+                let d = if row.iter().any(|v| v.is_nan()) {
+                    f64::NAN
+                } else {
+                    f64::INFINITY
+                };
+                d <= ix.threshold
             };
-            d <= ix.threshold
-        };
+        }
+        return;
+    };
+    // (e_safe is only set with finite range bounds: a row in range is finite)
+    let pp = t.pp;
+    let mut zb = vec![0.0f64; BATCH * pp];
+    let mut cand = vec![0u32; t.lift.as_ref().map_or(0, |l| l.groups() * QL)];
+    for ((xb, irb), insb) in x
+        .chunks(BATCH * p)
+        .zip(in_range.chunks_mut(BATCH))
+        .zip(inside.chunks_mut(BATCH))
+    {
+        for ((row, ir), zr) in xb
+            .chunks_exact(p)
+            .zip(irb.iter_mut())
+            .zip(zb.chunks_exact_mut(pp))
+        {
+            *ir = prologue_fast(t, row, zr);
+        }
+        let leaf = t.descend_batch(&zb);
+        for (r, ((row, &ir), ins)) in xb
+            .chunks_exact(p)
+            .zip(irb.iter())
+            .zip(insb.iter_mut())
+            .enumerate()
+        {
+            let zr = &zb[r * pp..(r + 1) * pp];
+            if !ir {
+                *ins = false;
+                continue;
+            }
+            let hit = leaf_hit(t.block(leaf[r]), zr, e_safe);
+            if let Some(st) = stats.as_deref_mut() {
+                st.rows += 1;
+                st.leaves += 1;
+                st.first_leaf += u64::from(hit);
+            }
+            if hit {
+                *ins = true;
+                continue;
+            }
+            let qr = t.lift.as_ref().and_then(|lb| Some((lb, lb.query(zr, t.e_max)?)));
+            *ins = if let Some((lb, qr)) = qr {
+                match scan(lb, &qr, &mut cand) {
+                    Verdict::Inside => {
+                        if let Some(st) = stats.as_deref_mut() {
+                            st.bound_inside += 1;
+                        }
+                        true
+                    }
+                    Verdict::Candidates(0) => {
+                        if let Some(st) = stats.as_deref_mut() {
+                            st.bound_outside += 1;
+                        }
+                        false
+                    }
+                    Verdict::Candidates(nc) => {
+                        prologue(t, row, &mut z);
+                        let mut hit = false;
+                        for &c in &cand[..nc] {
+                            let c = c as usize;
+                            if let Some(st) = stats.as_deref_mut() {
+                                st.bound_exact += 1;
+                            }
+                            if exact_padded(&z, &t.rows4[c * t.p4..(c + 1) * t.p4]) <= t.e_max {
+                                hit = true;
+                                break;
+                            }
+                        }
+                        hit
+                    }
+                }
+            } else {
+                prologue(t, row, &mut z);
+                t.near(
+                    &z,
+                    &leaf_hit,
+                    &box_sq,
+                    &mut off,
+                    &mut stack,
+                    &mut log,
+                    stats.as_deref_mut(),
+                )
+            };
+        }
     }
 }
 
 /// The range test and `z = (x - mean) / scale` of one row, one input at a time.
 #[inline(always)]
-fn prologue_portable(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
+fn prologue_portable<const FAST: bool>(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
     let mut inr = true;
-    for (((zi, &m), (&lo, &hi)), (&mu, &sc)) in z
+    for ((((zi, &m), (&lo, &hi)), (&mu, &sc)), &inv) in z
         .iter_mut()
         .zip(row)
         .zip(t.lo_tol.iter().zip(&t.hi_tol))
         .zip(t.mean.iter().zip(&t.scale))
+        .zip(&t.inv_scale)
     {
         inr &= (m >= lo) & (m <= hi);
-        *zi = (m - mu) / sc;
+        *zi = if FAST { (m - mu) * inv } else { (m - mu) / sc };
     }
     inr
 }
@@ -464,16 +679,18 @@ pub(super) fn flag_rows_generic(
         ir,
         ins,
         stats,
-        prologue_portable,
+        prologue_portable::<false>,
+        prologue_portable::<true>,
         leaf_hit_portable,
         box_sq_portable,
+        |lb, qr, cand| lb.scan_portable(qr, cand),
     )
 }
 
 /// [`prologue_portable`], 4 inputs a vector (the last one masked), up to p4.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn prologue_avx2(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
+fn prologue_avx2<const FAST: bool>(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
     use std::arch::x86_64::*;
     let p = row.len();
     debug_assert!(z.len() >= t.p4 && t.mean.len() >= t.p4);
@@ -489,11 +706,13 @@ fn prologue_avx2(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
             );
             *ok = _mm256_and_pd(*ok, inr);
             let mu = _mm256_loadu_pd(t.mean.as_ptr().add(i));
-            let sc = _mm256_loadu_pd(t.scale.as_ptr().add(i));
-            _mm256_storeu_pd(
-                z.as_mut_ptr().add(i),
-                _mm256_div_pd(_mm256_sub_pd(m, mu), sc),
-            );
+            let w = _mm256_sub_pd(m, mu);
+            let zi = if FAST {
+                _mm256_mul_pd(w, _mm256_loadu_pd(t.inv_scale.as_ptr().add(i)))
+            } else {
+                _mm256_div_pd(w, _mm256_loadu_pd(t.scale.as_ptr().add(i)))
+            };
+            _mm256_storeu_pd(z.as_mut_ptr().add(i), zi);
         }
     };
     let full = p / 4 * 4;
@@ -582,16 +801,18 @@ pub(super) fn flag_rows_avx2(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins: 
         ir,
         ins,
         None,
-        |t, row, z| prologue_avx2(t, row, z),
+        |t, row, z| prologue_avx2::<false>(t, row, z),
+        |t, row, z| prologue_avx2::<true>(t, row, z),
         |b, z, e| leaf_hit_avx2(b, z, e),
         |bx, z, off| box_sq_avx2(bx, z, off),
+        |lb, qr, cand| lb.scan_portable(qr, cand),
     )
 }
 
 /// [`prologue_portable`], 8 inputs a vector (the last one masked), up to pp.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn prologue_avx512(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
+fn prologue_avx512<const FAST: bool>(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
     use std::arch::x86_64::*;
     let p = row.len();
     debug_assert!(z.len() >= t.pp && t.mean.len() >= t.pp);
@@ -610,11 +831,13 @@ fn prologue_avx512(t: &FlagTree, row: &[f64], z: &mut [f64]) -> bool {
             let hi = _mm512_loadu_pd(t.hi_tol.as_ptr().add(i));
             ok &= _mm512_cmp_pd_mask::<_CMP_GE_OQ>(m, lo) & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(m, hi);
             let mu = _mm512_loadu_pd(t.mean.as_ptr().add(i));
-            let sc = _mm512_loadu_pd(t.scale.as_ptr().add(i));
-            _mm512_storeu_pd(
-                z.as_mut_ptr().add(i),
-                _mm512_div_pd(_mm512_sub_pd(m, mu), sc),
-            );
+            let w = _mm512_sub_pd(m, mu);
+            let zi = if FAST {
+                _mm512_mul_pd(w, _mm512_loadu_pd(t.inv_scale.as_ptr().add(i)))
+            } else {
+                _mm512_div_pd(w, _mm512_loadu_pd(t.scale.as_ptr().add(i)))
+            };
+            _mm512_storeu_pd(z.as_mut_ptr().add(i), zi);
         }
     }
     ok == 0xff
@@ -678,8 +901,10 @@ pub(super) fn flag_rows_avx512(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins
         ir,
         ins,
         None,
-        |t, row, z| prologue_avx512(t, row, z),
+        |t, row, z| prologue_avx512::<false>(t, row, z),
+        |t, row, z| prologue_avx512::<true>(t, row, z),
         |b, z, e| leaf_hit_avx512(b, z, e),
         |bx, z, off| box_sq_avx512(bx, z, off),
+        |lb, qr, cand| lb.scan_avx512(qr, cand),
     )
 }

@@ -35,6 +35,7 @@
 //! chunks), `build.rs` its construction (axes, leaves), `search.rs` the per-row nearest
 //! search, `flag.rs` the flag-only search.
 
+mod bound;
 mod build;
 mod flag;
 mod search;

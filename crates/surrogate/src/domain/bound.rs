@@ -1,0 +1,325 @@
+//! Lifted principal-axes bounds of the flag-only search (`flag.rs`): for a row whose first leaf
+//! did not settle it, bounds of its exact squared distance `e` to *every* training row, 16 rows a
+//! vector in f32, which settle most such rows without a tree search.
+//!
+//! The lift. With `U` (p x [`QK`]) orthonormal, `w = z - mu`, `a = U^T w` and `r = |w - U a|` (the
+//! residual norm), and `b_t`, `rho_t` the same of a training row `t`, the Pythagorean split of
+//! `z - t` into the span of `U` and its complement gives
+//! `|a - b_t|^2 + (r - rho_t)^2 <= e <= |a - b_t|^2 + (r + rho_t)^2`
+//! (reverse and direct triangle inequality in the complement): the squared distance from the lifted
+//! row `(a, r)` to the lifted training row `(b_t, rho_t)` is a lower bound, the one to its mirror
+//! `(b_t, -rho_t)` an upper bound. `U` spans the first [`QK`] principal axes of the training rows
+//! (re-orthonormalised by Gram-Schmidt twice), so that `rho_t` is small: for the shipped model
+//! (17 nonzero axes, the first 8 hold 96 % of the variance) the lower bound leaves about one
+//! training row of a mixture row outside the threshold to look at, and the upper bound certifies
+//! seven in eight mixture rows inside that the first leaf missed (measured on 20000 mixtures).
+//!
+//! Rigour. The bounds are computed in f32 from `a`, `r` (f64, rounded to f32) and the stored
+//! f32 `(b_t, rho_t)`, so they are trusted only with margins: with `D = sqrt(e_max)`, a slack
+//! `Δ` on distances and a relative slack `γ` on the f32 sums, a training row is skipped when its
+//! lower bound exceeds `(1 + γ)(D + Δ)^2` and the row is certified inside when some upper bound
+//! is at most `(D - Δ)^2 (1 - 1e-9) / (1 + γ)`. `γ = 1e-5` is far above the relative rounding of
+//! a sum of QK + 1 f32 squares (~(QK + 3) 2^-24 < 1e-6). `Δ = half + 1e-5 (1 + |w| + W + |mu|)`
+//! (`W` the largest `|t - mu|`, `half` the half-width of the interval that holds `r` given the
+//! rounding of `|w|^2 - |a|^2`) covers, far above their size (each below 1e-6 of the same
+//! scale): the f32 rounding of `a`, `r`, `b_t`, `rho_t` (2^-24 relative), the f64 rounding of the
+//! projection (p 2^-53 |w|_1), the departure of `U` from orthonormality (checked at build below
+//! 1e-14 entrywise, worth sqrt(2 QK 1e-14) < 1e-6 of the norms), and the difference between the
+//! row standardised by a multiplication (`z'`, what the lift is computed from) and the exact `z`
+//! (3.1 2^-53 |z|). A row with `|w| > 1e14` (far outside any domain; f32 squares would be
+//! meaningless) is not bounded: it takes the exact search. Rows the bounds leave ambiguous get
+//! their exact distances (from the exact `z`, computed as `exact_sq` computes them) to the
+//! training rows whose lower bound does not exclude them, so the verdict is exact.
+
+/// Principal axes of the lift (padded with zero axes when the training rows span fewer).
+pub(super) const QK: usize = 8;
+
+/// Training rows per bound vector (16 f32 = one AVX-512 register).
+pub(super) const QL: usize = 16;
+
+/// Values per group of QL training rows: QK coordinates and the residual norm, QL each.
+const QG: usize = (QK + 1) * QL;
+
+/// Relative slack of the f32 sums (see the module documentation).
+const GAMMA: f64 = 1e-5;
+
+/// Slack on distances per unit of scale (see the module documentation).
+const SLACK: f64 = 1e-5;
+
+/// The lifted training rows and the axes.
+#[derive(Debug, Clone)]
+pub(super) struct LiftBound {
+    /// The centre (p values, padded to pp with zeros).
+    mu: Vec<f64>,
+    /// The axes, pp x QK row-major (zero rows in padding inputs, zero columns past the span).
+    ut: Vec<f64>,
+    /// Groups of QL lifted training rows: `q[g * QG + j * QL + lane]`, coordinate j < QK or the
+    /// residual norm (j = QK); padding lanes are +inf in coordinate 0 (never near any row).
+    q: Vec<f32>,
+    /// `1 + W + |mu|` (the row-independent part of the scale of Δ).
+    scale: f64,
+}
+
+/// The lifted row of a query and its thresholds (see [`LiftBound::query`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Query {
+    /// `a` and `r` in f32 (a is QK values, r the last).
+    pub(super) q: [f32; QK + 1],
+    /// Training rows with a lower bound above this are outside the threshold.
+    pub(super) cap_lo: f32,
+    /// A training row with an upper bound at or below this is within the threshold.
+    pub(super) cap_hi: f32,
+}
+
+/// What the bounds say of one row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Verdict {
+    /// Some training row is certainly within the threshold.
+    Inside,
+    /// These many training rows (written to the candidate buffer) may be within the threshold;
+    /// all the others are certainly not (0: the row is outside).
+    Candidates(usize),
+}
+
+impl LiftBound {
+    /// The lift of the `nt` training rows `rows` (nt x p row-major), with the centre `mu` and the
+    /// principal axes `u` (p x k row-major, in decreasing variance); `None` when the axes cannot
+    /// be made orthonormal to 1e-14.
+    pub(super) fn new(
+        rows: &[f64],
+        p: usize,
+        pp: usize,
+        mu: &[f64],
+        u: &[f64],
+        k: usize,
+    ) -> Option<Self> {
+        let kq = k.min(QK);
+        // columns of U, re-orthonormalised (modified Gram-Schmidt, twice)
+        let mut cols: Vec<Vec<f64>> = (0..kq)
+            .map(|j| (0..p).map(|i| u[i * k + j]).collect())
+            .collect();
+        for _ in 0..2 {
+            for j in 0..kq {
+                for m in 0..j {
+                    let d: f64 = (0..p).map(|i| cols[j][i] * cols[m][i]).sum();
+                    for i in 0..p {
+                        cols[j][i] -= d * cols[m][i];
+                    }
+                }
+                let nrm = cols[j].iter().map(|v| v * v).sum::<f64>().sqrt();
+                if !(nrm > 0.5) {
+                    return None;
+                }
+                cols[j].iter_mut().for_each(|v| *v /= nrm);
+            }
+        }
+        for j in 0..kq {
+            for m in 0..kq {
+                let d: f64 = (0..p).map(|i| cols[j][i] * cols[m][i]).sum();
+                let want = if j == m { 1.0 } else { 0.0 };
+                if !((d - want).abs() <= 1e-14) {
+                    return None;
+                }
+            }
+        }
+        let mut ut = vec![0.0; pp * QK];
+        for (j, c) in cols.iter().enumerate() {
+            for i in 0..p {
+                ut[i * QK + j] = c[i];
+            }
+        }
+        let nt = rows.len() / p;
+        let groups = nt.div_ceil(QL);
+        let mut q = vec![0.0f32; groups * QG];
+        let mut wmax: f64 = 0.0;
+        for (t, row) in rows.chunks_exact(p).enumerate() {
+            let w: Vec<f64> = row.iter().zip(mu).map(|(v, m)| v - m).collect();
+            wmax = wmax.max(w.iter().map(|v| v * v).sum::<f64>().sqrt());
+            let b: Vec<f64> = cols
+                .iter()
+                .map(|c| c.iter().zip(&w).map(|(x, y)| x * y).sum())
+                .collect();
+            let rho = (0..p)
+                .map(|i| {
+                    let v = w[i] - cols.iter().zip(&b).map(|(c, bj)| c[i] * bj).sum::<f64>();
+                    v * v
+                })
+                .sum::<f64>()
+                .sqrt();
+            let (g, lane) = (t / QL, t % QL);
+            for (j, &bj) in b.iter().enumerate() {
+                q[g * QG + j * QL + lane] = bj as f32;
+            }
+            q[g * QG + QK * QL + lane] = rho as f32;
+        }
+        for t in nt..groups * QL {
+            q[(t / QL) * QG + t % QL] = f32::INFINITY;
+        }
+        let mut mu_pp = mu.to_vec();
+        mu_pp.resize(pp, 0.0);
+        let mu_norm = mu.iter().map(|v| v * v).sum::<f64>().sqrt();
+        Some(LiftBound {
+            mu: mu_pp,
+            ut,
+            q,
+            scale: 1.0 + wmax + mu_norm,
+        })
+    }
+
+    /// Groups of QL training rows.
+    pub(super) fn groups(&self) -> usize {
+        self.q.len() / QG
+    }
+
+    /// The lifted row of `z` (a standardised row, pp values, padded with zeros; finite) and its
+    /// thresholds for `e_max`; `None` when `|z - mu| > 1e14` (see the module documentation).
+    #[inline(always)]
+    pub(super) fn query(&self, z: &[f64], e_max: f64) -> Option<Query> {
+        debug_assert!(z.len() == self.mu.len());
+        // four accumulators (inputs i mod 4) for a shorter dependency chain; any order is fine
+        // here: the slack covers the rounding of the projection
+        let mut acc = [[0.0f64; QK]; 4];
+        let mut ww = [0.0f64; 4];
+        for ((zc, mc), uc) in z
+            .chunks_exact(4)
+            .zip(self.mu.chunks_exact(4))
+            .zip(self.ut.chunks_exact(4 * QK))
+        {
+            for l in 0..4 {
+                let w = zc[l] - mc[l];
+                ww[l] += w * w;
+                for (aj, &uj) in acc[l].iter_mut().zip(&uc[l * QK..(l + 1) * QK]) {
+                    *aj += w * uj;
+                }
+            }
+        }
+        let ww = (ww[0] + ww[1]) + (ww[2] + ww[3]);
+        if !(ww <= 1e28) {
+            return None;
+        }
+        let mut out = Query {
+            q: [0.0; QK + 1],
+            cap_lo: 0.0,
+            cap_hi: 0.0,
+        };
+        let mut aa = 0.0;
+        for j in 0..QK {
+            let a = (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]);
+            aa += a * a;
+            out.q[j] = a as f32;
+        }
+        // r^2 = |w|^2 - |a|^2 within eps (both sums of at most pp squares, |a| <= |w| (1 + 1e-13))
+        let r2 = ww - aa;
+        let eps = (4.0 * self.mu.len() as f64 + 64.0) * f64::EPSILON * ww;
+        let (r_lo, r_hi) = ((r2 - eps).max(0.0).sqrt(), (r2 + eps).max(0.0).sqrt());
+        out.q[QK] = (0.5 * (r_lo + r_hi)) as f32;
+        let delta = 0.5 * (r_hi - r_lo) * (1.0 + 1e-9) + SLACK * (self.scale + ww.sqrt());
+        let d = e_max.sqrt();
+        out.cap_lo = ((1.0 + GAMMA) * (d + delta) * (d + delta) * (1.0 + 1e-6)) as f32;
+        out.cap_hi = if d > delta {
+            ((d - delta) * (d - delta) * (1.0 - 1e-9) / (1.0 + GAMMA) * (1.0 - 1e-6)) as f32
+        } else {
+            -1.0
+        };
+        Some(out)
+    }
+
+    /// The lower and upper bounds of group `g`'s QL training rows (f32 sums in any rounding: the
+    /// slack covers them; tests).
+    #[inline(always)]
+    pub(super) fn group_bounds(&self, g: usize, qr: &Query) -> ([f32; QL], [f32; QL]) {
+        let blk = &self.q[g * QG..(g + 1) * QG];
+        let mut s = [0.0f32; QL];
+        for (j, col) in blk.chunks_exact(QL).take(QK).enumerate() {
+            for (sl, &c) in s.iter_mut().zip(col) {
+                let d = qr.q[j] - c;
+                *sl += d * d;
+            }
+        }
+        let (mut lo, mut hi) = ([0.0f32; QL], [0.0f32; QL]);
+        let rho = &blk[QK * QL..];
+        for l in 0..QL {
+            let (m, p) = (qr.q[QK] - rho[l], qr.q[QK] + rho[l]);
+            lo[l] = s[l] + m * m;
+            hi[l] = s[l] + p * p;
+        }
+        (lo, hi)
+    }
+
+    /// The verdict of the bounds for `qr`, one input at a time (any CPU): the candidates
+    /// (training row indices) go to `cand` (length at least groups() * QL).
+    #[inline(always)]
+    pub(super) fn scan_portable(&self, qr: &Query, cand: &mut [u32]) -> Verdict {
+        let mut n = 0;
+        for g in 0..self.groups() {
+            let (lo, hi) = self.group_bounds(g, qr);
+            if hi.iter().any(|&h| h <= qr.cap_hi) {
+                return Verdict::Inside;
+            }
+            for (l, &v) in lo.iter().enumerate() {
+                if v <= qr.cap_lo {
+                    cand[n] = (g * QL + l) as u32;
+                    n += 1;
+                }
+            }
+        }
+        Verdict::Candidates(n)
+    }
+
+    /// [`scan_portable`](Self::scan_portable) with a group of QL rows per AVX-512 register
+    /// (fused multiply-adds: other roundings, the same verdict — the slack covers both).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    pub(super) fn scan_avx512(&self, qr: &Query, cand: &mut [u32]) -> Verdict {
+        use std::arch::x86_64::*;
+        let a: [__m512; QK + 1] = std::array::from_fn(|j| _mm512_set1_ps(qr.q[j]));
+        let (lo_cap, hi_cap) = (_mm512_set1_ps(qr.cap_lo), _mm512_set1_ps(qr.cap_hi));
+        let mut n = 0;
+        let groups = self.groups();
+        debug_assert!(cand.len() >= groups * QL);
+        for g in 0..groups {
+            // SAFETY: group g has QG values at g * QG
+            let (lo, hi) = unsafe {
+                let b = self.q.as_ptr().add(g * QG);
+                let mut s0 = _mm512_setzero_ps();
+                let mut s1 = _mm512_setzero_ps();
+                for j in (0..QK).step_by(2) {
+                    let d0 = _mm512_sub_ps(a[j], _mm512_loadu_ps(b.add(j * QL)));
+                    let d1 = _mm512_sub_ps(a[j + 1], _mm512_loadu_ps(b.add((j + 1) * QL)));
+                    s0 = _mm512_fmadd_ps(d0, d0, s0);
+                    s1 = _mm512_fmadd_ps(d1, d1, s1);
+                }
+                let s = _mm512_add_ps(s0, s1);
+                let rho = _mm512_loadu_ps(b.add(QK * QL));
+                let m = _mm512_sub_ps(a[QK], rho);
+                let p = _mm512_add_ps(a[QK], rho);
+                (_mm512_fmadd_ps(m, m, s), _mm512_fmadd_ps(p, p, s))
+            };
+            if _mm512_cmp_ps_mask::<_CMP_LE_OQ>(hi, hi_cap) != 0 {
+                return Verdict::Inside;
+            }
+            let mut k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(lo, lo_cap);
+            while k != 0 {
+                cand[n] = (g * QL) as u32 + k.trailing_zeros();
+                n += 1;
+                k &= k - 1;
+            }
+        }
+        Verdict::Candidates(n)
+    }
+}
+
+/// The exact squared distance of the standardised row `z` to the training row `t` (both padded
+/// to a multiple of 4 with zeros), the operations of `exact_sq`: four partial sums by input index
+/// mod 4, added `(s0 + s1) + (s2 + s3)` (zero padding adds exact zeros).
+#[inline(always)]
+pub(super) fn exact_padded(z: &[f64], t: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    for (zz, tt) in z.chunks_exact(4).zip(t.chunks_exact(4)) {
+        for l in 0..4 {
+            let d = zz[l] - tt[l];
+            acc[l] += d * d;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
