@@ -56,6 +56,13 @@ pub(super) struct LiftBound {
     /// Groups of QL lifted training rows: `q[g * QG + j * QL + lane]`, coordinate j < QK or the
     /// residual norm (j = QK); padding lanes are +inf in coordinate 0 (never near any row).
     q: Vec<f32>,
+    /// The training row (index into the rows given to `new`) of each lane (u32::MAX: padding).
+    rows_of: Vec<u32>,
+    /// The groups' boxes in the lift: `boxes[(2 j + s) * gp + g]` the least (s = 0) or largest
+    /// (s = 1) coordinate j of group g (+inf for padding groups: never near).
+    boxes: Vec<f32>,
+    /// Groups rounded up to a multiple of QL (the length of a box column).
+    gp: usize,
     /// `1 + W + |mu|` (the row-independent part of the scale of Δ).
     scale: f64,
 }
@@ -100,14 +107,16 @@ impl LiftBound {
             .collect();
         for _ in 0..2 {
             for j in 0..kq {
-                for m in 0..j {
-                    let d: f64 = (0..p).map(|i| cols[j][i] * cols[m][i]).sum();
-                    for i in 0..p {
-                        cols[j][i] -= d * cols[m][i];
+                let (done, rest) = cols.split_at_mut(j);
+                let cj = &mut rest[0];
+                for cm in done.iter() {
+                    let d: f64 = cj.iter().zip(cm).map(|(x, y)| x * y).sum();
+                    for (x, y) in cj.iter_mut().zip(cm) {
+                        *x -= d * y;
                     }
                 }
                 let nrm = cols[j].iter().map(|v| v * v).sum::<f64>().sqrt();
-                if !(nrm > 0.5) {
+                if nrm.is_nan() || nrm <= 0.5 {
                     return None;
                 }
                 cols[j].iter_mut().for_each(|v| *v /= nrm);
@@ -117,7 +126,7 @@ impl LiftBound {
             for m in 0..kq {
                 let d: f64 = (0..p).map(|i| cols[j][i] * cols[m][i]).sum();
                 let want = if j == m { 1.0 } else { 0.0 };
-                if !((d - want).abs() <= 1e-14) {
+                if (d - want).abs().is_nan() || (d - want).abs() > 1e-14 {
                     return None;
                 }
             }
@@ -129,8 +138,7 @@ impl LiftBound {
             }
         }
         let nt = rows.len() / p;
-        let groups = nt.div_ceil(QL);
-        let mut q = vec![0.0f32; groups * QG];
+        let mut lifted = vec![[0.0f32; QK + 1]; nt];
         let mut wmax: f64 = 0.0;
         for (t, row) in rows.chunks_exact(p).enumerate() {
             let w: Vec<f64> = row.iter().zip(mu).map(|(v, m)| v - m).collect();
@@ -146,14 +154,37 @@ impl LiftBound {
                 })
                 .sum::<f64>()
                 .sqrt();
-            let (g, lane) = (t / QL, t % QL);
             for (j, &bj) in b.iter().enumerate() {
-                q[g * QG + j * QL + lane] = bj as f32;
+                lifted[t][j] = bj as f32;
             }
-            q[g * QG + QK * QL + lane] = rho as f32;
+            lifted[t][QK] = rho as f32;
         }
-        for t in nt..groups * QL {
-            q[(t / QL) * QG + t % QL] = f32::INFINITY;
+        // groups of QL rows near each other in the lift (median splits of the widest
+        // coordinate), so that a group's box bound can skip it
+        let mut order: Vec<u32> = (0..nt as u32).collect();
+        let mut spans = Vec::new();
+        split_groups(&mut order, &lifted, 0, &mut spans);
+        let groups = spans.len();
+        let gp = groups.div_ceil(QL) * QL;
+        let mut q = vec![0.0f32; groups * QG];
+        let mut rows_of = vec![u32::MAX; groups * QL];
+        let mut boxes = vec![f32::INFINITY; 2 * (QK + 1) * gp];
+        for (g, &(start, len)) in spans.iter().enumerate() {
+            for j in 0..=QK {
+                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                for (lane, &t) in order[start..start + len].iter().enumerate() {
+                    let v = lifted[t as usize][j];
+                    q[g * QG + j * QL + lane] = v;
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
+                boxes[2 * j * gp + g] = lo;
+                boxes[(2 * j + 1) * gp + g] = hi;
+            }
+            rows_of[g * QL..g * QL + len].copy_from_slice(&order[start..start + len]);
+            for lane in len..QL {
+                q[g * QG + lane] = f32::INFINITY;
+            }
         }
         let mut mu_pp = mu.to_vec();
         mu_pp.resize(pp, 0.0);
@@ -162,6 +193,9 @@ impl LiftBound {
             mu: mu_pp,
             ut,
             q,
+            rows_of,
+            boxes,
+            gp,
             scale: 1.0 + wmax + mu_norm,
         })
     }
@@ -171,10 +205,33 @@ impl LiftBound {
         self.q.len() / QG
     }
 
+    /// Squared distances from the lifted row to the boxes of groups `g0..g0 + QL` (the padding
+    /// groups get +inf), one coordinate at a time.
+    #[inline(always)]
+    fn box_bounds(&self, g0: usize, qr: &Query) -> [f32; QL] {
+        let mut s = [0.0f32; QL];
+        for j in 0..=QK {
+            let lo = &self.boxes[2 * j * self.gp + g0..2 * j * self.gp + g0 + QL];
+            let hi = &self.boxes[(2 * j + 1) * self.gp + g0..(2 * j + 1) * self.gp + g0 + QL];
+            for ((sl, &l), &h) in s.iter_mut().zip(lo).zip(hi) {
+                let d = (l - qr.q[j]).max(qr.q[j] - h).max(0.0);
+                *sl += d * d;
+            }
+        }
+        s
+    }
+
     /// The lifted row of `z` (a standardised row, pp values, padded with zeros; finite) and its
     /// thresholds for `e_max`; `None` when `|z - mu| > 1e14` (see the module documentation).
     #[inline(always)]
     pub(super) fn query(&self, z: &[f64], e_max: f64) -> Option<Query> {
+        let (a, ww) = self.project_portable(z);
+        self.query_of(a, ww, e_max)
+    }
+
+    /// `a = U^T (z - mu)` and `|z - mu|^2`, one input at a time.
+    #[inline(always)]
+    fn project_portable(&self, z: &[f64]) -> ([f64; QK], f64) {
         debug_assert!(z.len() == self.mu.len());
         // four accumulators (inputs i mod 4) for a shorter dependency chain; any order is fine
         // here: the slack covers the rounding of the projection
@@ -194,7 +251,14 @@ impl LiftBound {
             }
         }
         let ww = (ww[0] + ww[1]) + (ww[2] + ww[3]);
-        if !(ww <= 1e28) {
+        let a = std::array::from_fn(|j| (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
+        (a, ww)
+    }
+
+    /// The query of the projection `a` with `ww = |z - mu|^2`.
+    #[inline(always)]
+    fn query_of(&self, a: [f64; QK], ww: f64, e_max: f64) -> Option<Query> {
+        if ww.is_nan() || ww > 1e28 {
             return None;
         }
         let mut out = Query {
@@ -203,8 +267,7 @@ impl LiftBound {
             cap_hi: 0.0,
         };
         let mut aa = 0.0;
-        for j in 0..QK {
-            let a = (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]);
+        for (j, &a) in a.iter().enumerate() {
             aa += a * a;
             out.q[j] = a as f32;
         }
@@ -251,15 +314,23 @@ impl LiftBound {
     #[inline(always)]
     pub(super) fn scan_portable(&self, qr: &Query, cand: &mut [u32]) -> Verdict {
         let mut n = 0;
-        for g in 0..self.groups() {
-            let (lo, hi) = self.group_bounds(g, qr);
-            if hi.iter().any(|&h| h <= qr.cap_hi) {
-                return Verdict::Inside;
-            }
-            for (l, &v) in lo.iter().enumerate() {
-                if v <= qr.cap_lo {
-                    cand[n] = (g * QL + l) as u32;
-                    n += 1;
+        for g0 in (0..self.gp).step_by(QL) {
+            let bb = self.box_bounds(g0, qr);
+            for (g, _) in bb
+                .iter()
+                .enumerate()
+                .filter(|&(_, &b)| b <= qr.cap_lo)
+                .map(|(i, b)| (g0 + i, b))
+            {
+                let (lo, hi) = self.group_bounds(g, qr);
+                if hi.iter().any(|&h| h <= qr.cap_hi) {
+                    return Verdict::Inside;
+                }
+                for (l, &v) in lo.iter().enumerate() {
+                    if v <= qr.cap_lo {
+                        cand[n] = self.rows_of[g * QL + l];
+                        n += 1;
+                    }
                 }
             }
         }
@@ -275,34 +346,51 @@ impl LiftBound {
         let a: [__m512; QK + 1] = std::array::from_fn(|j| _mm512_set1_ps(qr.q[j]));
         let (lo_cap, hi_cap) = (_mm512_set1_ps(qr.cap_lo), _mm512_set1_ps(qr.cap_hi));
         let mut n = 0;
-        let groups = self.groups();
-        debug_assert!(cand.len() >= groups * QL);
-        for g in 0..groups {
-            // SAFETY: group g has QG values at g * QG
-            let (lo, hi) = unsafe {
-                let b = self.q.as_ptr().add(g * QG);
-                let mut s0 = _mm512_setzero_ps();
-                let mut s1 = _mm512_setzero_ps();
-                for j in (0..QK).step_by(2) {
-                    let d0 = _mm512_sub_ps(a[j], _mm512_loadu_ps(b.add(j * QL)));
-                    let d1 = _mm512_sub_ps(a[j + 1], _mm512_loadu_ps(b.add((j + 1) * QL)));
-                    s0 = _mm512_fmadd_ps(d0, d0, s0);
-                    s1 = _mm512_fmadd_ps(d1, d1, s1);
+        debug_assert!(cand.len() >= self.groups() * QL);
+        for g0 in (0..self.gp).step_by(QL) {
+            // SAFETY: each box column has gp values, g0 + QL <= gp
+            let mut gm = unsafe {
+                let mut s = _mm512_setzero_ps();
+                for (j, &aj) in a.iter().enumerate() {
+                    let lo = _mm512_loadu_ps(self.boxes.as_ptr().add(2 * j * self.gp + g0));
+                    let hi = _mm512_loadu_ps(self.boxes.as_ptr().add((2 * j + 1) * self.gp + g0));
+                    let d = _mm512_max_ps(
+                        _mm512_max_ps(_mm512_sub_ps(lo, aj), _mm512_sub_ps(aj, hi)),
+                        _mm512_setzero_ps(),
+                    );
+                    s = _mm512_fmadd_ps(d, d, s);
                 }
-                let s = _mm512_add_ps(s0, s1);
-                let rho = _mm512_loadu_ps(b.add(QK * QL));
-                let m = _mm512_sub_ps(a[QK], rho);
-                let p = _mm512_add_ps(a[QK], rho);
-                (_mm512_fmadd_ps(m, m, s), _mm512_fmadd_ps(p, p, s))
+                _mm512_cmp_ps_mask::<_CMP_LE_OQ>(s, lo_cap)
             };
-            if _mm512_cmp_ps_mask::<_CMP_LE_OQ>(hi, hi_cap) != 0 {
-                return Verdict::Inside;
-            }
-            let mut k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(lo, lo_cap);
-            while k != 0 {
-                cand[n] = (g * QL) as u32 + k.trailing_zeros();
-                n += 1;
-                k &= k - 1;
+            while gm != 0 {
+                let g = g0 + gm.trailing_zeros() as usize;
+                gm &= gm - 1;
+                // SAFETY: group g has QG values at g * QG
+                let (lo, hi) = unsafe {
+                    let b = self.q.as_ptr().add(g * QG);
+                    let mut s0 = _mm512_setzero_ps();
+                    let mut s1 = _mm512_setzero_ps();
+                    for j in (0..QK).step_by(2) {
+                        let d0 = _mm512_sub_ps(a[j], _mm512_loadu_ps(b.add(j * QL)));
+                        let d1 = _mm512_sub_ps(a[j + 1], _mm512_loadu_ps(b.add((j + 1) * QL)));
+                        s0 = _mm512_fmadd_ps(d0, d0, s0);
+                        s1 = _mm512_fmadd_ps(d1, d1, s1);
+                    }
+                    let s = _mm512_add_ps(s0, s1);
+                    let rho = _mm512_loadu_ps(b.add(QK * QL));
+                    let m = _mm512_sub_ps(a[QK], rho);
+                    let p = _mm512_add_ps(a[QK], rho);
+                    (_mm512_fmadd_ps(m, m, s), _mm512_fmadd_ps(p, p, s))
+                };
+                if _mm512_cmp_ps_mask::<_CMP_LE_OQ>(hi, hi_cap) != 0 {
+                    return Verdict::Inside;
+                }
+                let mut k = _mm512_cmp_ps_mask::<_CMP_LE_OQ>(lo, lo_cap);
+                while k != 0 {
+                    cand[n] = self.rows_of[g * QL + k.trailing_zeros() as usize];
+                    n += 1;
+                    k &= k - 1;
+                }
             }
         }
         Verdict::Candidates(n)
@@ -322,4 +410,47 @@ pub(super) fn exact_padded(z: &[f64], t: &[f64]) -> f64 {
         }
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3])
+}
+
+/// Split `order` (rows of `lifted`) at the median of its widest coordinate, recursively, into
+/// spans of at most QL rows (whole groups of QL on the left), appended to `out` as (start, len)
+/// from `offset`.
+#[allow(clippy::needless_range_loop)] // (j indexes the coordinates of each lifted row)
+fn split_groups(
+    order: &mut [u32],
+    lifted: &[[f32; QK + 1]],
+    offset: usize,
+    out: &mut Vec<(usize, usize)>,
+) {
+    if order.len() <= QL {
+        out.push((offset, order.len()));
+        return;
+    }
+    let mut widest = (0, -1.0f32);
+    for j in 0..=QK {
+        let (lo, hi) = order
+            .iter()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &t| {
+                let v = lifted[t as usize][j];
+                (lo.min(v), hi.max(v))
+            });
+        if hi - lo > widest.1 {
+            widest = (j, hi - lo);
+        }
+    }
+    let j = widest.0;
+    order.sort_by(|&x, &y| {
+        lifted[x as usize][j]
+            .total_cmp(&lifted[y as usize][j])
+            .then(x.cmp(&y))
+    });
+    let half = order.len().div_ceil(2 * QL) * QL;
+    let half = if half >= order.len() {
+        order.len() / 2
+    } else {
+        half
+    };
+    let (l, r) = order.split_at_mut(half);
+    split_groups(l, lifted, offset, out);
+    split_groups(r, lifted, offset + half, out);
 }

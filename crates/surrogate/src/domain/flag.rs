@@ -192,7 +192,7 @@ impl FlagTree {
         // e by ~(p / 4 + 3) u relative: 1e-12 (1 + Z) and 1e-9 are far above both
         let d_safe = e_max.sqrt() * (1.0 - 1e-9) - 1e-12 * (1.0 + zb);
         let e_safe = (bounds_finite && zb.is_finite() && d_safe > 0.0)
-            .then(|| d_safe * d_safe * (1.0 - 1e-9));
+            .then_some(d_safe * d_safe * (1.0 - 1e-9));
         let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
         let mut rows4 = vec![0.0; idx.len() * p4];
         for (t, &r) in idx.iter().enumerate() {
@@ -266,14 +266,18 @@ impl FlagTree {
     fn descend_batch(&self, zb: &[f64]) -> [usize; BATCH] {
         debug_assert!(zb.len() >= BATCH * self.pp);
         let mut pos = [0usize; BATCH];
-        for _ in 0..self.fdepth {
-            for (r, ps) in pos.iter_mut().enumerate() {
+        // row by row: each row's descent is a chain of dependent loads, but the rows' chains
+        // are independent and branch-free, so they overlap out of order (a version the compiler
+        // vectorised level by level, with gathers, was slower: their latency is on the chain)
+        for (r, ps) in pos.iter_mut().enumerate() {
+            let zr = &zb[r * self.pp..(r + 1) * self.pp];
+            for _ in 0..self.fdepth {
                 debug_assert!(*ps < self.fsplit.len());
                 // SAFETY: at level d < fdepth, pos < 2^(d+1) - 1 <= fsplit.len() (= faxis's);
-                // axes are < p <= pp, and row r's values are zb[r * pp..(r + 1) * pp]
+                // axes are < p <= pp = zr.len()
                 unsafe {
                     let a = *self.faxis.get_unchecked(*ps) as usize;
-                    let za = *zb.get_unchecked(r * self.pp + a);
+                    let za = *zr.get_unchecked(a);
                     *ps = 2 * *ps + 1 + usize::from(za >= *self.fsplit.get_unchecked(*ps));
                 }
             }
@@ -483,7 +487,9 @@ fn flag_rows_impl(
     prologue: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
     prologue_fast: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
     leaf_hit: impl Fn(&[f64], &[f64], f64) -> bool,
+    leaf_fast: impl Fn(&[f64], &[f64], f64) -> bool,
     box_sq: impl Fn(&[f64], &[f64], Option<&mut [f64]>) -> f64,
+    query: impl Fn(&LiftBound, &[f64], f64) -> Option<Query>,
     scan: impl Fn(&LiftBound, &Query, &mut [u32]) -> Verdict,
 ) {
     let (p, t) = (ix.p, &ix.flag);
@@ -554,7 +560,7 @@ fn flag_rows_impl(
                 *ins = false;
                 continue;
             }
-            let hit = leaf_hit(t.block(leaf[r]), zr, e_safe);
+            let hit = leaf_fast(t.block(leaf[r]), zr, e_safe);
             if let Some(st) = stats.as_deref_mut() {
                 st.rows += 1;
                 st.leaves += 1;
@@ -564,7 +570,10 @@ fn flag_rows_impl(
                 *ins = true;
                 continue;
             }
-            let qr = t.lift.as_ref().and_then(|lb| Some((lb, lb.query(zr, t.e_max)?)));
+            let qr = t
+                .lift
+                .as_ref()
+                .and_then(|lb| Some((lb, query(lb, zr, t.e_max)?)));
             *ins = if let Some((lb, qr)) = qr {
                 match scan(lb, &qr, &mut cand) {
                     Verdict::Inside => {
@@ -682,7 +691,9 @@ pub(super) fn flag_rows_generic(
         prologue_portable::<false>,
         prologue_portable::<true>,
         leaf_hit_portable,
+        leaf_hit_portable,
         box_sq_portable,
+        |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_portable(qr, cand),
     )
 }
@@ -804,7 +815,9 @@ pub(super) fn flag_rows_avx2(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins: 
         |t, row, z| prologue_avx2::<false>(t, row, z),
         |t, row, z| prologue_avx2::<true>(t, row, z),
         |b, z, e| leaf_hit_avx2(b, z, e),
+        |b, z, e| leaf_hit_avx2(b, z, e),
         |bx, z, off| box_sq_avx2(bx, z, off),
+        |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_portable(qr, cand),
     )
 }
@@ -861,6 +874,25 @@ fn leaf_hit_avx512(block: &[f64], z: &[f64], e_max: f64) -> bool {
     _mm512_cmp_pd_mask::<_CMP_LE_OQ>(e, _mm512_set1_pd(e_max)) != 0
 }
 
+/// [`leaf_hit_avx512`] with fused multiply-adds (other roundings: for the fast first leaf only,
+/// whose threshold `e_safe` leaves room for them).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn leaf_fast_avx512(block: &[f64], z: &[f64], e_safe: f64) -> bool {
+    use std::arch::x86_64::*;
+    let mut acc = [_mm512_setzero_pd(); 4];
+    for (zz, bb) in z.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
+        for (q, a) in acc.iter_mut().enumerate() {
+            // SAFETY: bb has 4 LANES = 32 values
+            let t = unsafe { _mm512_loadu_pd(bb.as_ptr().add(q * LANES)) };
+            let d = _mm512_sub_pd(_mm512_set1_pd(zz[q]), t);
+            *a = _mm512_fmadd_pd(d, d, *a);
+        }
+    }
+    let e = _mm512_add_pd(_mm512_add_pd(acc[0], acc[1]), _mm512_add_pd(acc[2], acc[3]));
+    _mm512_cmp_pd_mask::<_CMP_LE_OQ>(e, _mm512_set1_pd(e_safe)) != 0
+}
+
 /// [`box_sq_portable`], 8 inputs a vector (the last one masked).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
@@ -904,7 +936,9 @@ pub(super) fn flag_rows_avx512(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins
         |t, row, z| prologue_avx512::<false>(t, row, z),
         |t, row, z| prologue_avx512::<true>(t, row, z),
         |b, z, e| leaf_hit_avx512(b, z, e),
+        |b, z, e| leaf_fast_avx512(b, z, e),
         |bx, z, off| box_sq_avx512(bx, z, off),
+        |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_avx512(qr, cand),
     )
 }
