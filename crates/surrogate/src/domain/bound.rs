@@ -49,6 +49,8 @@ const SLACK: f64 = 1e-5;
 /// The lifted training rows and the axes.
 #[derive(Debug, Clone)]
 pub(super) struct LiftBound {
+    /// Inputs per row.
+    p: usize,
     /// The centre (p values, padded to pp with zeros).
     mu: Vec<f64>,
     /// The axes, pp x QK row-major (zero rows in padding inputs, zero columns past the span).
@@ -190,6 +192,7 @@ impl LiftBound {
         mu_pp.resize(pp, 0.0);
         let mu_norm = mu.iter().map(|v| v * v).sum::<f64>().sqrt();
         Some(LiftBound {
+            p,
             mu: mu_pp,
             ut,
             q,
@@ -233,26 +236,31 @@ impl LiftBound {
     #[inline(always)]
     fn project_portable(&self, z: &[f64]) -> ([f64; QK], f64) {
         debug_assert!(z.len() == self.mu.len());
-        // four accumulators (inputs i mod 4) for a shorter dependency chain; any order is fine
-        // here: the slack covers the rounding of the projection
-        let mut acc = [[0.0f64; QK]; 4];
+        // four accumulators (inputs i mod 4, in registers: the loop takes 4 inputs a step) for
+        // a shorter dependency chain, each QK lanes wide (one or two vectors); any order is fine
+        // here: the slack covers the rounding. The padding inputs (z = mu = 0, U = 0 rows) add 0.
+        let (mut a0, mut a1, mut a2, mut a3) = ([0.0f64; QK], [0.0f64; QK], [0.0; QK], [0.0; QK]);
         let mut ww = [0.0f64; 4];
-        for ((zc, mc), uc) in z
+        let p4 = self.p.div_ceil(4) * 4;
+        for ((zc, mc), uc) in z[..p4]
             .chunks_exact(4)
             .zip(self.mu.chunks_exact(4))
             .zip(self.ut.chunks_exact(4 * QK))
         {
+            let w: [f64; 4] = std::array::from_fn(|l| zc[l] - mc[l]);
             for l in 0..4 {
-                let w = zc[l] - mc[l];
-                ww[l] += w * w;
-                for (aj, &uj) in acc[l].iter_mut().zip(&uc[l * QK..(l + 1) * QK]) {
-                    *aj += w * uj;
-                }
+                ww[l] += w[l] * w[l];
+            }
+            let u: &[f64; 4 * QK] = uc.try_into().expect("4 QK values");
+            for j in 0..QK {
+                a0[j] += w[0] * u[j];
+                a1[j] += w[1] * u[QK + j];
+                a2[j] += w[2] * u[2 * QK + j];
+                a3[j] += w[3] * u[3 * QK + j];
             }
         }
-        let ww = (ww[0] + ww[1]) + (ww[2] + ww[3]);
-        let a = std::array::from_fn(|j| (acc[0][j] + acc[1][j]) + (acc[2][j] + acc[3][j]));
-        (a, ww)
+        let a = std::array::from_fn(|j| (a0[j] + a1[j]) + (a2[j] + a3[j]));
+        (a, (ww[0] + ww[1]) + (ww[2] + ww[3]))
     }
 
     /// The query of the projection `a` with `ww = |z - mu|^2`.
