@@ -442,3 +442,119 @@ fn flag_search_on_tied_duplicate_and_degenerate_domains() {
     assert_eq!(ins, [true, true, true, false, true]);
     assert!(d[2] == f64::INFINITY && d[3].is_nan());
 }
+
+/// A domain shaped like the shipped model's (25 inputs, 6 of them constant, rows near a
+/// 12-dimensional subspace, non-trivial mean and scale, the range bounds those of the training
+/// rows): resampled training rows, mixtures of two (one input drawn anew), rows moved to about
+/// the threshold, rows out of range and non-finite rows get the flags of `check` on every kernel
+/// and thread count, and every path of the flag search is taken (first leaf, lifted bounds
+/// certain inside, certain outside, exact distances of the rows they leave).
+#[test]
+fn flag_search_paths_on_a_shaped_domain() {
+    let mut rng = Rng(2026);
+    let (n, p, rank) = (450, 25, 12);
+    let basis: Vec<f64> = (0..rank * p).map(|_| rng.normal()).collect();
+    let constant = [0, 1, 12, 13, 14, 15];
+    let mut pts = vec![0.0; n * p];
+    for r in 0..n {
+        let c = (r % 6) as f64 - 2.5;
+        for q in 0..rank {
+            let w = 0.6 * c + rng.normal() / (1.0 + q as f64 * 0.3);
+            for i in 0..p {
+                if !constant.contains(&i) {
+                    pts[r * p + i] += w * basis[q * p + i] / 2.0 + 0.05 * rng.normal();
+                }
+            }
+        }
+    }
+    let mean: Vec<f64> = (0..p).map(|i| i as f64 * 0.37 - 2.0).collect();
+    let scale: Vec<f64> = (0..p).map(|i| 0.01 + 0.13 * (i % 7) as f64).collect();
+    let raw: Vec<f64> = pts
+        .iter()
+        .enumerate()
+        .map(|(k, &z)| z * scale[k % p] + mean[k % p])
+        .collect();
+    let col = |i: usize| raw.iter().skip(i).step_by(p).copied();
+    let lo: Vec<f64> = (0..p)
+        .map(|i| col(i).fold(f64::INFINITY, f64::min))
+        .collect();
+    let hi: Vec<f64> = (0..p)
+        .map(|i| col(i).fold(f64::NEG_INFINITY, f64::max))
+        .collect();
+    let ix = DomainIndex::new(&pts, [n, p], &mean, &scale, &lo, &hi, 2.0).expect("valid domain");
+    let mut x = Vec::new();
+    for q in 0..6000 {
+        let a = (rng.uniform() * n as f64) as usize;
+        let b = (rng.uniform() * n as f64) as usize;
+        let (ra, rb) = (&raw[a * p..(a + 1) * p], &raw[b * p..(b + 1) * p]);
+        let lam = rng.uniform();
+        let mut row: Vec<f64> = match q % 4 {
+            0 => ra.to_vec(),
+            _ => ra
+                .iter()
+                .zip(rb)
+                .map(|(u, v)| lam * u + (1.0 - lam) * v)
+                .collect(),
+        };
+        if q % 4 == 2 {
+            let i = 2 + (rng.uniform() * 10.0) as usize;
+            row[i] = lo[i] + rng.uniform() * (hi[i] - lo[i]);
+        }
+        if q % 4 == 3 {
+            // about the threshold from training row a, along a random direction (in range or not)
+            let dir: Vec<f64> = (0..p).map(|_| rng.normal()).collect();
+            let norm = dir.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let d = 2.0 * (1.0 + (rng.uniform() - 0.5) * 1e-6);
+            row = (0..p)
+                .map(|i| ra[i] + d * dir[i] / norm * scale[i])
+                .collect();
+        }
+        x.extend(row);
+    }
+    x[5 * p + 3] = f64::NAN;
+    x[6 * p + 4] = f64::INFINITY;
+    x[7 * p + 7] = hi[7] + 1.0;
+    assert_flags_match(&ix, &x);
+    let (_, ins, st) = ix.inside_stats(&x).expect("stats");
+    let k = ins.iter().filter(|&&b| b).count();
+    assert!(k > 2000 && k < 5900, "{k} inside");
+    assert!(st.first_leaf > 0 && st.bound_inside > 0, "{st:?}");
+    assert!(st.bound_outside > 0 && st.bound_exact > 0, "{st:?}");
+    assert_eq!(st.tree_rows, 0, "{st:?}");
+}
+
+/// Range bounds so wide (1e20) that the fast first leaf's rounding margin (which grows with the
+/// largest standardised row in range) leaves nothing: every row, near or 1e19 away, takes the
+/// exact depth-first search, with the flags of `check`.
+#[test]
+fn flag_search_falls_back_to_the_tree_for_huge_rows() {
+    let mut rng = Rng(99);
+    let (pts, _) = domain(&mut rng, 100, 9, 4);
+    let p = 9;
+    let ix = DomainIndex::new(
+        &pts,
+        [100, p],
+        &vec![0.0; p],
+        &vec![1.0; p],
+        &vec![-1e20; p],
+        &vec![1e20; p],
+        2.0,
+    )
+    .expect("valid domain");
+    let mut x = Vec::new();
+    for q in 0..400 {
+        let r = q % 100;
+        let mut row = pts[r * p..(r + 1) * p].to_vec();
+        row[q % p] += [0.0, 1.0, 1e15, 1e19][q % 4];
+        x.extend(row);
+    }
+    assert_flags_match(&ix, &x);
+    let (_, ins, st) = ix.inside_stats(&x).expect("stats");
+    assert_eq!(st.tree_rows, 400, "{st:?}");
+    assert_eq!(
+        st.bound_inside + st.bound_outside + st.bound_exact,
+        0,
+        "{st:?}"
+    );
+    assert!(ins.iter().step_by(4).all(|&b| b) && !ins.iter().skip(2).step_by(4).any(|&b| b));
+}

@@ -266,6 +266,7 @@ impl LiftBound {
     /// The query of the projection `a` with `ww = |z - mu|^2`.
     #[inline(always)]
     fn query_of(&self, a: [f64; QK], ww: f64, e_max: f64) -> Option<Query> {
+        debug_assert!(e_max >= 0.0);
         if ww.is_nan() || ww > 1e28 {
             return None;
         }
@@ -461,4 +462,170 @@ fn split_groups(
     let (l, r) = order.split_at_mut(half);
     split_groups(l, lifted, offset, out);
     split_groups(r, lifted, offset + half, out);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// xorshift64 (fixed, so that a failure reproduces).
+    struct Rng(u64);
+    impl Rng {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn normal(&mut self) -> f64 {
+            let (u, v) = (self.uniform().max(1e-300), self.uniform());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// n rows of p inputs near a `rank`-dimensional subspace (plus noise of size `noise`, two
+    /// constant inputs), their mean, and k random (not orthonormal) axes.
+    fn case(rng: &mut Rng, n: usize, p: usize, rank: usize, noise: f64, k: usize) -> [Vec<f64>; 3] {
+        // (0 in the two constant inputs: without noise the rows lie in the span of the basis)
+        let basis: Vec<f64> = (0..rank * p)
+            .map(|q| if q % p < 2 { 0.0 } else { rng.normal() })
+            .collect();
+        let mut rows = vec![0.0; n * p];
+        for r in 0..n {
+            for q in 0..rank {
+                let w = 2.0 * rng.normal();
+                for i in 2..p {
+                    rows[r * p + i] += w * basis[q * p + i];
+                }
+            }
+            for i in 2..p {
+                rows[r * p + i] += noise * rng.normal();
+            }
+            rows[r * p] = 0.7;
+        }
+        let mut mu = vec![0.0; p];
+        for row in rows.chunks_exact(p) {
+            mu.iter_mut().zip(row).for_each(|(m, v)| *m += v / n as f64);
+        }
+        // axes: the subspace's basis first (as principal axes would be), then random ones (the
+        // lift makes them orthonormal)
+        let mut u = vec![0.0; p * k];
+        for j in 0..k {
+            for i in 0..p {
+                u[i * k + j] = if j < rank {
+                    basis[j * p + i]
+                } else {
+                    rng.normal()
+                };
+            }
+        }
+        [rows, mu, u]
+    }
+
+    fn pad(v: &[f64], len: usize) -> Vec<f64> {
+        let mut out = v.to_vec();
+        out.resize(len, 0.0);
+        out
+    }
+
+    /// Every training row's lower and upper bound against its exact squared distance, and the
+    /// verdicts of both scans against the exact answer, for rows near, between and far from the
+    /// training rows and for thresholds at exact distances (ties) and one below.
+    #[test]
+    fn lifted_bounds_bound_the_exact_distance_and_verdicts_are_exact() {
+        let mut rng = Rng(0x5eed);
+        for (n, p, rank, noise, k) in [
+            (200, 13, 5, 0.1, 10),
+            (70, 9, 3, 0.0, 3),
+            (33, 30, 12, 0.3, 17),
+        ] {
+            let [rows, mu, u] = case(&mut rng, n, p, rank, noise, k);
+            let (p4, pp) = (p.div_ceil(4) * 4, p.div_ceil(8) * 8);
+            let lb = LiftBound::new(&rows, p, pp, &mu, &u, k).expect("orthonormal axes");
+            let rows4: Vec<Vec<f64>> = rows.chunks_exact(p).map(|r| pad(r, p4)).collect();
+            let mut cand = vec![0u32; lb.groups() * QL];
+            let mut checked = [0usize; 4];
+            for q in 0..600 {
+                let r = q % n;
+                let s = [0.0, 0.05, 0.3, 1.0, 3.0, 20.0][q % 6];
+                let z: Vec<f64> = (0..pp)
+                    .map(|i| {
+                        if i < p {
+                            rows[r * p + i] + s * rng.normal()
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                let e: Vec<f64> = rows4.iter().map(|t| exact_padded(&z, t)).collect();
+                let mut sorted = e.clone();
+                sorted.sort_by(f64::total_cmp);
+                let tie = sorted[q % sorted.len().min(5)];
+                for e_max in [4.0, 0.25, tie, tie.next_down().max(0.0), 0.0] {
+                    let qr = lb.query(&z, e_max).expect("a finite row");
+                    for g in 0..lb.groups() {
+                        let (lo, hi) = lb.group_bounds(g, &qr);
+                        for lane in 0..QL {
+                            let t = lb.rows_of[g * QL + lane];
+                            if t == u32::MAX {
+                                assert!(lo[lane] > qr.cap_lo && hi[lane] > qr.cap_hi);
+                                continue;
+                            }
+                            let et = e[t as usize];
+                            let (l, h) = (f64::from(lo[lane]), f64::from(hi[lane]));
+                            assert!(l <= et * (1.0 + 1e-4) + 1e-4, "lower {l} > e {et}");
+                            assert!(h >= et * (1.0 - 1e-4) - 1e-4, "upper {h} < e {et}");
+                            if lo[lane] > qr.cap_lo {
+                                assert!(et > e_max, "row {t} skipped at e {et} <= {e_max}");
+                                checked[0] += 1;
+                            }
+                            if hi[lane] <= qr.cap_hi {
+                                assert!(et <= e_max, "row {t} certified at e {et} > {e_max}");
+                                checked[1] += 1;
+                            }
+                        }
+                    }
+                    let inside = e.iter().any(|&et| et <= e_max);
+                    let mut verdicts = vec![lb.scan_portable(&qr, &mut cand)];
+                    let mut cands = vec![cand.clone()];
+                    #[cfg(target_arch = "x86_64")]
+                    if std::arch::is_x86_feature_detected!("avx512f") {
+                        // SAFETY: AVX-512F was just detected
+                        verdicts.push(unsafe { lb.scan_avx512(&qr, &mut cand) });
+                        cands.push(cand.clone());
+                    }
+                    for (v, c) in verdicts.iter().zip(&cands) {
+                        match *v {
+                            Verdict::Inside => {
+                                assert!(inside, "certified inside at {e_max}");
+                                checked[2] += 1;
+                            }
+                            Verdict::Candidates(m) => {
+                                // every training row within e_max is among the candidates
+                                for (t, &et) in e.iter().enumerate() {
+                                    if et <= e_max {
+                                        assert!(c[..m].contains(&(t as u32)), "row {t} lost");
+                                    }
+                                }
+                                checked[3] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+            assert!(checked.iter().all(|&c| c > 0), "{checked:?}");
+        }
+    }
+
+    #[test]
+    fn rows_far_outside_are_not_bounded() {
+        let mut rng = Rng(3);
+        let [rows, mu, u] = case(&mut rng, 40, 6, 2, 0.1, 4);
+        let lb = LiftBound::new(&rows, 6, 8, &mu, &u, 4).expect("orthonormal axes");
+        let mut z = vec![0.0; 8];
+        z[3] = 1e15;
+        assert!(lb.query(&z, 4.0).is_none());
+        z[3] = 1e13;
+        assert!(lb.query(&z, 4.0).is_some());
+    }
 }
