@@ -1,28 +1,53 @@
 //! The flag-only search of a [`DomainIndex`](super::DomainIndex): is some training row within the
-//! threshold of a row? A k-d tree over the standardised training rows in the full input space:
-//! one descent to a leaf of LANES rows and their exact distances in one vector pass; if none is
-//! within the threshold, a depth-first search with the cell bounds of Arya & Mount and each leaf's
-//! box, stopping at the first leaf that holds a row within the threshold.
+//! threshold of a row? Three stages, each settling what it can with certainty:
+//!
+//! 1. **Fast first leaf.** Rows go [`BATCH`] at a time: standardised with a multiplication by
+//!    the reciprocal scale (`z'`, no division), each descends a k-d tree over the distinct
+//!    standardised training rows (one comparison per level, the tree copied into a complete tree
+//!    in heap order so that the descent has no branch; the rows' descents overlap), and the LANES
+//!    training rows of the leaf reached get their squared distances `e'` from `z'` in one vector
+//!    pass. A lane with `e' <= e_safe` settles the row inside (`e_safe` is below `e_max` by more
+//!    than `z'` and the rounding of the pass can move `e`; see below). This settles every resampled
+//!    training row and ~58 % of mixtures of two training GSDs.
+//! 2. **Lifted bounds** (`bound.rs`). A row the first leaf did not settle gets, from `z'`, lower
+//!    and upper bounds of its squared distance to *every* training row from its projection onto
+//!    8 principal axes and its residual norm (f32, 16 training rows a vector, groups of 16 with a
+//!    box bound each): an upper bound within the threshold settles it inside, no lower bound
+//!    within it settles it outside (~3/4 of such mixtures together); the training rows whose
+//!    lower bound does not exclude them (about one per row left) get their exact distance from
+//!    the exact `z`.
+//! 3. **Exact depth-first search**, only where the first two cannot be used (an infinite range
+//!    bound or one so wide that the fast leaf's margin is void, a zero threshold, a tree deeper
+//!    than [`FAST_DEPTH`], a row 1e14 from the training rows): the descent and leaf pass from the
+//!    exact `z`, then the cells of the tree depth first with the cell bounds of Arya & Mount and
+//!    each leaf's box, stopping at the first leaf that holds a row within the threshold.
+//!
+//! Cost for the shipped model (25 inputs, 450 distinct training rows, 69 leaves; one thread,
+//! AVX-512, `stages DIR ROWS domain best SET`): resampled training rows ~136 ns, mixtures ~300 ns
+//! per row at 4000 rows (the first leaf alone was ~200 and ~730-990 ns with the depth-first search
+//! after a miss; benchmarks/README.md, session 12).
 //!
 //! Why a second structure: the nearest-row search ([`rows_generic`](super::search)) must find
 //! the minimum, so it projects every row onto the principal axes and bounds every leaf before it
 //! looks at one (~4400 instructions per row for the shipped model, more than the network). The flag
 //! needs any row within the threshold, and most rows a user asks about have one in the first leaf
-//! their descent reaches (all resampled training rows, ~3/4 of mixtures of two training GSDs): the
-//! descent costs one comparison per level, the leaf LANES exact distances in one vectorised pass.
+//! their descent reaches.
 //!
 //! Exactness. A row is inside iff `sqrt(e) <= threshold` for the exact squared distance `e` of some
 //! training row, computed as [`exact_sq`](super::search) computes it (four partial sums by input
-//! index mod 4, added `(s0 + s1) + (s2 + s3)`): the leaf pass keeps one lane per training row and
-//! the same operations in the same order per lane, so its `e` has the same bits, and `sqrt(e) <=
-//! threshold` is tested as `e <= e_max`, the largest double whose square root is at most the
-//! threshold (the same verdict for every double, sqrt being correctly rounded and monotone). So the
-//! flag equals `check`'s `distance <= threshold` bit for bit, ties at the threshold included
-//! (tested). The cell bounds only decide which leaves are looked at: a cell is skipped when its
-//! bound (or a leaf whose box bound) exceeds `cap = e_max (1 + 1e-9)`, far above the ~1e-14
-//! relative rounding of the bounds (sums of at most depth + p squares), so no training row with
-//! `e <= e_max` is ever skipped. Inputs are padded to a multiple of 4 with zeros in the row and in
-//! the leaf blocks: they add exact zeros to the partial sums.
+//! index mod 4, added `(s0 + s1) + (s2 + s3)`), tested as `e <= e_max`, the largest double whose
+//! square root is at most the threshold (the same verdict for every double, sqrt being correctly
+//! rounded and monotone). Every `e` that decides a verdict is computed exactly so: the exact leaf
+//! pass keeps one lane per training row and the same operations in the same order per lane, and
+//! the candidates of the lifted bounds get `exact_sq`'s operations on rows padded with zeros (which
+//! add exact zeros). The other tests only settle a row when they are certain: the fast first leaf
+//! needs `e' <= e_safe = (sqrt(e_max) (1 - 1e-9) - 1e-12 (1 + Z))^2 (1 - 1e-9)`, where `|z' - z|
+//! <= 3.1 2^-53 |z| <= 3.1 2^-53 Z` (Z: the largest norm of a standardised row in range) moves
+//! `sqrt(e)` by less than the 1e-12 (1 + Z) and the rounding of the pass (fused or not, ~(p / 4 +
+//! 3) 2^-53 relative) less than the 1e-9; the lifted bounds have the margins of `bound.rs`; the
+//! cell bounds of the depth-first search skip a cell only above `cap = e_max (1 + 1e-9)`, far above
+//! their ~1e-14 relative rounding. So the flag equals `check`'s `distance <= threshold` bit for
+//! bit, ties at the threshold included, on every kernel (tested).
 //!
 //! Identical training rows (replicate seeds of a GSD) are kept once (they have the same `e`).
 

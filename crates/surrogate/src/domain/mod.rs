@@ -23,9 +23,14 @@
 //!
 //! The flag alone ([`DomainIndex::inside`], what every `predict` asks) has a search of its own
 //! (`flag.rs`): a k-d tree over the standardised training rows in the input space, descended to
-//! one leaf of LANES rows whose exact distances are one vector pass, which settles most rows;
-//! the rest are searched depth first with cell and leaf-box bounds. It gives `check`'s verdict
-//! bit for bit (the same exact distances, `sqrt(e) <= threshold` tested exactly).
+//! one leaf of LANES rows whose distances are one vector pass, which settles most rows; the rest
+//! get lower and upper bounds of their distance to every training row from a lift onto 8
+//! principal axes and the residual norm (`bound.rs`, f32 with rigorous margins), and exact
+//! distances to the few training rows those leave (a depth-first search of the tree where the
+//! bounds cannot be used). It gives `check`'s verdict bit for bit (the same exact distances,
+//! `sqrt(e) <= threshold` tested exactly; the approximate tests only settle certain rows). For
+//! the shipped model: ~136 ns per resampled training row and ~300 ns per mixture of two on one
+//! thread (benchmarks/README.md, session 12).
 //!
 //! Rows are independent (no operation mixes rows) and are computed by the same IEEE operations
 //! (no FMA), so results are bit-identical for any thread count and chunking, and for every
@@ -33,7 +38,7 @@
 //!
 //! Files: `mod.rs` the index and its public calls (one [`DomainIndex`], checks in parallel
 //! chunks), `build.rs` its construction (axes, leaves), `search.rs` the per-row nearest
-//! search, `flag.rs` the flag-only search.
+//! search, `flag.rs` the flag-only search, `bound.rs` its lifted principal-axes bounds.
 
 mod bound;
 mod build;
@@ -220,9 +225,10 @@ impl DomainIndex {
     /// Only the flags of [`check`](Self::check): `(in_range, inside)` per row, the same values
     /// as `check(x)` gives (tested), with the widest kernel, in parallel on the current rayon
     /// pool. Faster, because the search need not find the nearest row: a k-d tree (module
-    /// `flag`) settles most rows with one descent and one leaf of exact distances, skips cells
-    /// farther than the threshold and stops at the first training row within it; a row out of
-    /// range is not searched (it is outside whatever its distance). For callers that use only the
+    /// `flag`) settles most rows with one descent and one leaf of distances, bounds from the
+    /// principal axes most of the rest, and exact distances to the few training rows those leave
+    /// settle the others; a row out of range is not searched (it is outside whatever its
+    /// distance). For callers that use only the
     /// flag (`PortableModel.predict`'s warning); the distance and the widening need
     /// [`check`](Self::check).
     pub fn inside(&self, x: &[f64]) -> Result<(Vec<bool>, Vec<bool>), EvalError> {
