@@ -523,9 +523,9 @@ fn flag_search_paths_on_a_shaped_domain() {
     assert_eq!(st.tree_rows, 0, "{st:?}");
 }
 
-/// Range bounds so wide (1e20) that the fast first leaf's rounding margin (which grows with the
-/// largest standardised row in range) leaves nothing: every row, near or 1e19 away, takes the
-/// exact depth-first search, with the flags of `check`.
+/// Rows far outside every training row (|z - mu| > 1e14, within range bounds of 1e20) cannot be
+/// bounded in f32: they take the exact depth-first search; the others the fast first leaf and
+/// the lifted bounds; all with the flags of `check`.
 #[test]
 fn flag_search_falls_back_to_the_tree_for_huge_rows() {
     let mut rng = Rng(99);
@@ -550,11 +550,7 @@ fn flag_search_falls_back_to_the_tree_for_huge_rows() {
     }
     assert_flags_match(&ix, &x);
     let (_, ins, st) = ix.inside_stats(&x).expect("stats");
-    assert_eq!(st.tree_rows, 400, "{st:?}");
-    assert_eq!(
-        st.bound_inside + st.bound_outside + st.bound_exact,
-        0,
-        "{st:?}"
-    );
+    assert_eq!(st.tree_rows, 200, "{st:?}");
+    assert!(st.first_leaf > 0, "{st:?}");
     assert!(ins.iter().step_by(4).all(|&b| b) && !ins.iter().skip(2).step_by(4).any(|&b| b));
 }

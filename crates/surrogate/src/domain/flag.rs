@@ -6,9 +6,10 @@
 //!    standardised training rows (one comparison per level, the tree copied into a complete tree
 //!    in heap order so that the descent has no branch; the rows' descents overlap), and the LANES
 //!    training rows of the leaf reached get their squared distances `e'` from `z'` in one vector
-//!    pass. A lane with `e' <= e_safe` settles the row inside (`e_safe` is below `e_max` by more
-//!    than `z'` and the rounding of the pass can move `e`; see below). This settles every resampled
-//!    training row and ~58 % of mixtures of two training GSDs.
+//!    pass, in f32 (`z'` and the leaf blocks rounded to f32). A lane whose sum is at most a
+//!    threshold below `e_max` by more than `z'`, the f32 values and the rounding of the pass can
+//!    move `e` (see below) settles the row inside. This settles every resampled training row and
+//!    ~58 % of mixtures of two training GSDs.
 //! 2. **Lifted bounds** (`bound.rs`). A row the first leaf did not settle gets, from `z'`, lower
 //!    and upper bounds of its squared distance to *every* training row from its projection onto
 //!    8 principal axes and its residual norm (f32, 16 training rows a vector, groups of 16 with a
@@ -40,11 +41,16 @@
 //! rounded and monotone). Every `e` that decides a verdict is computed exactly so: the exact leaf
 //! pass keeps one lane per training row and the same operations in the same order per lane, and
 //! the candidates of the lifted bounds get `exact_sq`'s operations on rows padded with zeros (which
-//! add exact zeros). The other tests only settle a row when they are certain: the fast first leaf
-//! needs `e' <= e_safe = (sqrt(e_max) (1 - 1e-9) - 1e-12 (1 + Z))^2 (1 - 1e-9)`, where `|z' - z|
-//! <= 3.1 2^-53 |z| <= 3.1 2^-53 Z` (Z: the largest norm of a standardised row in range) moves
-//! `sqrt(e)` by less than the 1e-12 (1 + Z) and the rounding of the pass (fused or not, ~(p / 4 +
-//! 3) 2^-53 relative) less than the 1e-9; the lifted bounds have the margins of `bound.rs`; the
+//! add exact zeros). The other tests only settle a row when they are certain. The fast first leaf:
+//! the vector `v'` of differences of the f32 row and the f32 training row is within `δ = 1e-7 (1 +
+//! |z'| + T)` of the exact `z - t` (f32 rounding 2^-24 of each value, `|z' - z| <= 3.1 2^-53 |z|`;
+//! T the largest norm of a training row), and the f32 sum `s` of its squares (fused or not) is
+//! within relative `γ = 1e-5` of `|v'|^2` (above (p4 / 4 + 4) 2^-23 for p4 <= 256), so `sqrt(e) <=
+//! sqrt(s (1 + γ)) + δ`; a lane settles the row when `s <= A - B |z'|^2` (in f32, rounded down), with
+//! `A = (D^2 - 2 D 1e-7 (1.5 + T)) / (1 + γ)`, `B = D 1e-7 / (1 + γ)`, `D = sqrt(e_max) (1 - 1e-9)`:
+//! since `(D - δ)^2 >= D^2 - 2 D δ` and `1 + |z'| <= 1.5 + |z'|^2 / 2`, that gives `sqrt(e) <= D`,
+//! and the exact `e` (relative rounding ~1e-15) stays below `e_max`. The lifted bounds have the
+//! margins of `bound.rs`; the
 //! cell bounds of the depth-first search skip a cell only above `cap = e_max (1 + 1e-9)`, far above
 //! their ~1e-14 relative rounding. So the flag equals `check`'s `distance <= threshold` bit for
 //! bit, ties at the threshold included, on every kernel (tested).
@@ -135,10 +141,12 @@ pub(super) struct FlagTree {
     bounds_finite: bool,
     /// `1 / scale`, rounded, padded to `pp` with 1 (the fast first leaf's standardisation).
     inv_scale: Vec<f64>,
-    /// A lane of the fast first leaf with `e' <= e_safe` is certainly within the threshold;
-    /// `None` disables the fast first leaf (an infinite range bound, a zero threshold, a tree
-    /// deeper than [`FAST_DEPTH`]).
-    e_safe: Option<f64>,
+    /// `(A, B)`: a lane of the fast first leaf whose f32 sum is at most `A - B |z'|^2` is
+    /// certainly within the threshold (module documentation); `None` disables the batched path
+    /// (an infinite range bound, a tree deeper than [`FAST_DEPTH`], more than 256 inputs).
+    fast: Option<(f64, f64)>,
+    /// The fast first leaf's blocks: `leaf32[(l * p4 + i) * LANES + lane]`, `leaf_z` in f32.
+    leaf32: Vec<f32>,
     /// The first descent as a complete tree of depth `fdepth` in heap order (children of i at
     /// 2 i + 1 and 2 i + 2): split and axis of the inner positions (+inf and 0 below a shallow
     /// leaf: always left), then the leaf at each of the 2^fdepth bottom positions.
@@ -204,20 +212,20 @@ impl FlagTree {
         };
         let e_max = largest_sq_within(threshold);
         let bounds_finite = lo_tol.iter().chain(hi_tol).all(|v| v.is_finite());
-        // Z: the largest norm of z = (x - mean) / scale over the range box (rows out of range
-        // are not searched), with a relative allowance for the rounding of this sum
-        let z2: f64 = (0..p)
-            .map(|i| {
-                let a = (lo_tol[i] - mean[i]).abs().max((hi_tol[i] - mean[i]).abs()) / scale[i];
-                a * a
-            })
-            .sum();
-        let zb = z2.sqrt() * (1.0 + 1e-6);
-        // |z' - z| <= 3.1 u Z moves sqrt(e) by at most that, and the rounding of the sums moves
-        // e by ~(p / 4 + 3) u relative: 1e-12 (1 + Z) and 1e-9 are far above both
-        let d_safe = e_max.sqrt() * (1.0 - 1e-9) - 1e-12 * (1.0 + zb);
-        let e_safe = (bounds_finite && zb.is_finite() && d_safe > 0.0)
-            .then_some(d_safe * d_safe * (1.0 - 1e-9));
+        // the fast first leaf: (see the module documentation) D' = sqrt(e_max) (1 - 1e-9),
+        // T the largest norm of a training row, gamma = 1e-5
+        let tmax = idx
+            .iter()
+            .map(|&r| row(r).iter().map(|v| v * v).sum::<f64>().sqrt())
+            .fold(0.0, f64::max);
+        let dp = e_max.sqrt() * (1.0 - 1e-9);
+        let fast = (bounds_finite && p4 <= 256 && dp.is_finite()).then(|| {
+            let g = 1.0 + 1e-5;
+            (
+                (dp * dp - 2.0 * dp * 1e-7 * (1.5 + tmax)) / g,
+                dp * 1e-7 / g,
+            )
+        });
         let inv_scale: Vec<f64> = scale.iter().map(|s| 1.0 / s).collect();
         let mut rows4 = vec![0.0; idx.len() * p4];
         for (t, &r) in idx.iter().enumerate() {
@@ -243,7 +251,8 @@ impl FlagTree {
             depth: 0,
             bounds_finite,
             inv_scale: pad(&inv_scale, 1.0),
-            e_safe,
+            fast,
+            leaf32: Vec::new(),
             fdepth: 0,
             fsplit: Vec::new(),
             faxis: Vec::new(),
@@ -260,9 +269,16 @@ impl FlagTree {
             t.fleaf = vec![0; inner + 1];
             t.fill(t.root, 0, 0);
         } else {
-            t.e_safe = None;
+            t.fast = None;
         }
+        t.leaf32 = t.leaf_z.iter().map(|&v| v as f32).collect();
         t
+    }
+
+    /// Leaf `l`'s f32 block of the fast first leaf (p4 x LANES, column-wise).
+    #[inline(always)]
+    fn block32(&self, l: usize) -> &[f32] {
+        &self.leaf32[l * self.p4 * LANES..(l + 1) * self.p4 * LANES]
     }
 
     /// Copy the subtree `node` to heap position `pos` (depth `d`) of the complete tree.
@@ -512,7 +528,8 @@ fn flag_rows_impl(
     prologue: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
     prologue_fast: impl Fn(&FlagTree, &[f64], &mut [f64]) -> bool,
     leaf_hit: impl Fn(&[f64], &[f64], f64) -> bool,
-    leaf_fast: impl Fn(&[f64], &[f64], f64) -> bool,
+    leaf_fast: impl Fn(&[f32], &[f32], f32) -> bool,
+    to_f32: impl Fn(&[f64], &mut [f32]) -> f64,
     box_sq: impl Fn(&[f64], &[f64], Option<&mut [f64]>) -> f64,
     query: impl Fn(&LiftBound, &[f64], f64) -> Option<Query>,
     scan: impl Fn(&LiftBound, &Query, &mut [u32]) -> Verdict,
@@ -522,7 +539,7 @@ fn flag_rows_impl(
     let mut off = vec![0.0f64; t.p4];
     let mut stack = Vec::with_capacity(t.depth + 1);
     let mut log = Vec::with_capacity(t.depth + 1);
-    let Some(e_safe) = t.e_safe else {
+    let Some((fast_a, fast_b)) = t.fast else {
         for ((row, ir), ins) in x
             .chunks_exact(p)
             .zip(in_range.iter_mut())
@@ -557,9 +574,10 @@ fn flag_rows_impl(
         }
         return;
     };
-    // (e_safe is only set with finite range bounds: a row in range is finite)
+    // (fast is only set with finite range bounds: a row in range is finite)
     let pp = t.pp;
     let mut zb = vec![0.0f64; BATCH * pp];
+    let mut z32 = vec![0.0f32; pp];
     let mut cand = vec![0u32; t.lift.as_ref().map_or(0, |l| l.groups() * QL)];
     for ((xb, irb), insb) in x
         .chunks(BATCH * p)
@@ -585,7 +603,15 @@ fn flag_rows_impl(
                 *ins = false;
                 continue;
             }
-            let hit = leaf_fast(t.block(leaf[r]), zr, e_safe);
+            // z' in f32 and |z'|^2, the lanes' threshold A - B |z'|^2 rounded down to f32
+            let ss = to_f32(zr, &mut z32);
+            let thr = fast_a - fast_b * ss;
+            let thr32 = if thr > 0.0 {
+                (thr * (1.0 - 1e-6)) as f32
+            } else {
+                -1.0
+            };
+            let hit = leaf_fast(t.block32(leaf[r]), &z32, thr32);
             if let Some(st) = stats.as_deref_mut() {
                 st.rows += 1;
                 st.leaves += 1;
@@ -683,6 +709,39 @@ fn leaf_hit_portable(block: &[f64], z: &[f64], e_max: f64) -> bool {
     hit
 }
 
+/// The fast first leaf's f32 sums of a leaf's LANES rows (`z32`: the row in f32, p4 values
+/// used): whether some lane has `s <= thr` (any rounding of the sums: the margin of the fast
+/// threshold covers it).
+#[inline(always)]
+fn leaf32_portable(block: &[f32], z32: &[f32], thr: f32) -> bool {
+    let mut acc = [[0.0f32; LANES]; 4];
+    for (zz, bb) in z32.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
+        for (q, (a, t)) in acc.iter_mut().zip(bb.chunks_exact(LANES)).enumerate() {
+            for (lane, &tl) in t.iter().enumerate() {
+                let d = zz[q] - tl;
+                a[lane] += d * d;
+            }
+        }
+    }
+    let [a0, a1, a2, a3] = &acc;
+    let mut hit = false;
+    for (((&s0, &s1), &s2), &s3) in a0.iter().zip(a1).zip(a2).zip(a3) {
+        hit |= (s0 + s1) + (s2 + s3) <= thr;
+    }
+    hit
+}
+
+/// `z` rounded to f32 into `z32` (same length or longer), and `|z|^2` (f64, any order).
+#[inline(always)]
+fn to_f32_portable(z: &[f64], z32: &mut [f32]) -> f64 {
+    let mut ss = 0.0;
+    for (o, &v) in z32.iter_mut().zip(z) {
+        *o = v as f32;
+        ss += v * v;
+    }
+    ss
+}
+
 /// Squared distance from `z` to the box `bx` (least values, then largest, p4 each), and the
 /// per-input distances into `off` if given.
 #[inline(always)]
@@ -716,7 +775,8 @@ pub(super) fn flag_rows_generic(
         prologue_portable::<false>,
         prologue_portable::<true>,
         leaf_hit_portable,
-        leaf_hit_portable,
+        leaf32_portable,
+        to_f32_portable,
         box_sq_portable,
         |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_portable(qr, cand),
@@ -840,7 +900,8 @@ pub(super) fn flag_rows_avx2(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins: 
         |t, row, z| prologue_avx2::<false>(t, row, z),
         |t, row, z| prologue_avx2::<true>(t, row, z),
         |b, z, e| leaf_hit_avx2(b, z, e),
-        |b, z, e| leaf_hit_avx2(b, z, e),
+        leaf32_portable,
+        to_f32_portable,
         |bx, z, off| box_sq_avx2(bx, z, off),
         |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_portable(qr, cand),
@@ -899,23 +960,40 @@ fn leaf_hit_avx512(block: &[f64], z: &[f64], e_max: f64) -> bool {
     _mm512_cmp_pd_mask::<_CMP_LE_OQ>(e, _mm512_set1_pd(e_max)) != 0
 }
 
-/// [`leaf_hit_avx512`] with fused multiply-adds (other roundings: for the fast first leaf only,
-/// whose threshold `e_safe` leaves room for them).
+/// [`leaf32_portable`] with the LANES rows in one 256-bit register and fused multiply-adds.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn leaf_fast_avx512(block: &[f64], z: &[f64], e_safe: f64) -> bool {
+fn leaf32_avx512(block: &[f32], z32: &[f32], thr: f32) -> bool {
     use std::arch::x86_64::*;
-    let mut acc = [_mm512_setzero_pd(); 4];
-    for (zz, bb) in z.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
+    let mut acc = [_mm256_setzero_ps(); 4];
+    for (zz, bb) in z32.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
         for (q, a) in acc.iter_mut().enumerate() {
             // SAFETY: bb has 4 LANES = 32 values
-            let t = unsafe { _mm512_loadu_pd(bb.as_ptr().add(q * LANES)) };
-            let d = _mm512_sub_pd(_mm512_set1_pd(zz[q]), t);
-            *a = _mm512_fmadd_pd(d, d, *a);
+            let t = unsafe { _mm256_loadu_ps(bb.as_ptr().add(q * LANES)) };
+            let d = _mm256_sub_ps(_mm256_set1_ps(zz[q]), t);
+            *a = _mm256_fmadd_ps(d, d, *a);
         }
     }
-    let e = _mm512_add_pd(_mm512_add_pd(acc[0], acc[1]), _mm512_add_pd(acc[2], acc[3]));
-    _mm512_cmp_pd_mask::<_CMP_LE_OQ>(e, _mm512_set1_pd(e_safe)) != 0
+    let e = _mm256_add_ps(_mm256_add_ps(acc[0], acc[1]), _mm256_add_ps(acc[2], acc[3]));
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(e, _mm256_set1_ps(thr))) != 0
+}
+
+/// [`to_f32_portable`], 8 inputs a vector.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn to_f32_avx512(z: &[f64], z32: &mut [f32]) -> f64 {
+    use std::arch::x86_64::*;
+    assert!(z.len().is_multiple_of(8) && z32.len() >= z.len());
+    let mut ss = _mm512_setzero_pd();
+    for i in (0..z.len()).step_by(8) {
+        // SAFETY: i + 8 <= z.len() <= z32.len()
+        unsafe {
+            let v = _mm512_loadu_pd(z.as_ptr().add(i));
+            ss = _mm512_fmadd_pd(v, v, ss);
+            _mm256_storeu_ps(z32.as_mut_ptr().add(i), _mm512_cvtpd_ps(v));
+        }
+    }
+    _mm512_reduce_add_pd(ss)
 }
 
 /// [`box_sq_portable`], 8 inputs a vector (the last one masked).
@@ -961,7 +1039,8 @@ pub(super) fn flag_rows_avx512(ix: &DomainIndex, x: &[f64], ir: &mut [bool], ins
         |t, row, z| prologue_avx512::<false>(t, row, z),
         |t, row, z| prologue_avx512::<true>(t, row, z),
         |b, z, e| leaf_hit_avx512(b, z, e),
-        |b, z, e| leaf_fast_avx512(b, z, e),
+        |b, z, e| leaf32_avx512(b, z, e),
+        |z, z32| to_f32_avx512(z, z32),
         |bx, z, off| box_sq_avx512(bx, z, off),
         |lb, z, e| lb.query(z, e),
         |lb, qr, cand| lb.scan_avx512(qr, cand),
