@@ -24,9 +24,9 @@
 //!    each leaf's box, stopping at the first leaf that holds a row within the threshold.
 //!
 //! Cost for the shipped model (25 inputs, 450 distinct training rows, 69 leaves; one thread,
-//! AVX-512, `stages DIR ROWS domain best SET`): resampled training rows ~136 ns, mixtures ~300 ns
-//! per row at 4000 rows (the first leaf alone was ~200 and ~730-990 ns with the depth-first search
-//! after a miss; benchmarks/README.md, session 12).
+//! AVX-512, `stages DIR ROWS domain best SET`): resampled training rows ~121 ns, mixtures ~282 ns
+//! per row at 4000 rows, ~146 and ~373 ns at 10^6 rows (before: ~200 and ~730 ns with the exact
+//! first leaf and the depth-first search after a miss; benchmarks/README.md, session 12).
 //!
 //! Why a second structure: the nearest-row search ([`rows_generic`](super::search)) must find
 //! the minimum, so it projects every row onto the principal axes and bounds every leaf before it

@@ -29,8 +29,8 @@
 //! distances to the few training rows those leave (a depth-first search of the tree where the
 //! bounds cannot be used). It gives `check`'s verdict bit for bit (the same exact distances,
 //! `sqrt(e) <= threshold` tested exactly; the approximate tests only settle certain rows). For
-//! the shipped model: ~136 ns per resampled training row and ~300 ns per mixture of two on one
-//! thread (benchmarks/README.md, session 12).
+//! the shipped model: ~121 ns per resampled training row and ~282 ns per mixture of two on one
+//! thread at 4000 rows (benchmarks/README.md, session 12).
 //!
 //! Rows are independent (no operation mixes rows) and are computed by the same IEEE operations
 //! (no FMA), so results are bit-identical for any thread count and chunking, and for every
