@@ -18,8 +18,8 @@
 //!    lower bound does not exclude them (about one per row left) get their exact distance from
 //!    the exact `z`.
 //! 3. **Exact depth-first search**, only where the first two cannot be used (an infinite range
-//!    bound or one so wide that the fast leaf's margin is void, a zero threshold, a tree deeper
-//!    than [`FAST_DEPTH`], a row 1e14 from the training rows): the descent and leaf pass from the
+//!    bound, a tree deeper than [`FAST_DEPTH`], more than 256 inputs, a row 1e14 from the
+//!    training rows, axes that cannot be made orthonormal): the descent and leaf pass from the
 //!    exact `z`, then the cells of the tree depth first with the cell bounds of Arya & Mount and
 //!    each leaf's box, stopping at the first leaf that holds a row within the threshold.
 //!
@@ -511,10 +511,13 @@ impl FlagTree {
 /// for rows in range: `inside` needs both). `prologue(tree, row, z)`: the range test (returned)
 /// and the standardised row (into `z`, padded with zeros); `prologue_fast`: the same with `z`
 /// multiplied by the reciprocal scale (`z'`); `leaf_hit`, `box_sq`: see [`FlagTree::near`];
-/// `scan`: the lifted bounds' verdict ([`LiftBound::scan_portable`]).
+/// `leaf_fast(block32, z32, thr)`: whether some lane's f32 sum is at most `thr`; `to_f32(z,
+/// z32)`: z in f32 and `|z|^2`; `query`, `scan`: the lifted bounds' query and verdict
+/// ([`LiftBound::query`], [`LiftBound::scan_portable`]).
 ///
 /// With the fast first leaf (module documentation), rows go BATCH at a time: `z'`, the descents
-/// level by level, the first leaves' passes on `z'` (a hit counts only at `e' <= e_safe`); a row
+/// (row by row, each branch-free), the first leaves' f32 passes (a hit counts only at or below
+/// the row's threshold `A - B |z'|^2`); a row
 /// that is not settled so gets the lifted bounds from `z'`, and exact distances (from the exact
 /// `z`) to the training rows they leave; without the bounds, the exact depth-first search.
 #[inline(always)]
