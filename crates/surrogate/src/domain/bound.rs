@@ -23,8 +23,10 @@
 //! (`W` the largest `|t - mu|`, `half` the half-width of the interval that holds `r` given the
 //! rounding of `|w|^2 - |a|^2`) covers, far above their size (each below 1e-6 of the same
 //! scale): the f32 rounding of `a`, `r`, `b_t`, `rho_t` (2^-24 relative), the f64 rounding of the
-//! projection (p 2^-53 |w|_1), the departure of `U` from orthonormality (checked at build below
-//! 1e-14 entrywise, worth sqrt(2 QK 1e-14) < 1e-6 of the norms), and the difference between the
+//! projection (p 2^-53 |w|_1) and what it does to `r` (at most the square root of the rounding of
+//! `|w|^2 - |a|^2`, which is below 1e3 p 2^-53 |w|^2: under 1e-6 |w| for the p <= 256 inputs the
+//! lift takes), the departure of `U` from orthonormality (checked at build below 1e-14
+//! entrywise, worth sqrt(2 QK 1e-14) < 1e-6 of the norms), and the difference between the
 //! row standardised by a multiplication (`z'`, what the lift is computed from) and the exact `z`
 //! (3.1 2^-53 |z|). A row with `|w| > 1e14` (far outside any domain; f32 squares would be
 //! meaningless) is not bounded: it takes the exact search. Rows the bounds leave ambiguous get
@@ -39,6 +41,9 @@ pub(super) const QL: usize = 16;
 
 /// Values per group of QL training rows: QK coordinates and the residual norm, QL each.
 const QG: usize = (QK + 1) * QL;
+
+/// Most training rows the lift takes (their indices are u32; the candidate buffer holds them all).
+const MAX_ROWS: usize = 1 << 24;
 
 /// Relative slack of the f32 sums (see the module documentation).
 const GAMMA: f64 = 1e-5;
@@ -93,7 +98,8 @@ pub(super) enum Verdict {
 impl LiftBound {
     /// The lift of the `nt` training rows `rows` (nt x p row-major), with the centre `mu` and the
     /// principal axes `u` (p x k row-major, in decreasing variance); `None` when the axes cannot
-    /// be made orthonormal to 1e-14.
+    /// be made orthonormal to 1e-14, for more than 256 inputs (see the module documentation), or
+    /// more than MAX_ROWS training rows.
     pub(super) fn new(
         rows: &[f64],
         p: usize,
@@ -102,6 +108,9 @@ impl LiftBound {
         u: &[f64],
         k: usize,
     ) -> Option<Self> {
+        if p > 256 || rows.len() / p > MAX_ROWS {
+            return None;
+        }
         let kq = k.min(QK);
         // columns of U, re-orthonormalised (modified Gram-Schmidt, twice)
         let mut cols: Vec<Vec<f64>> = (0..kq)
