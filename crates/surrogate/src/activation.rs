@@ -63,7 +63,7 @@ fn expm1_reduced(x: f64) -> f64 {
 /// Saturation is exact: |u| >= 19.1 gives exactly +-1. Special values: NaN -> NaN,
 /// +-inf -> +-1, -0 -> -0, subnormals -> themselves.
 ///
-/// This scalar form and the evaluator's blocked form ([`Kernel::tanh_in_place`]) perform the
+/// This scalar form and the evaluator's blocked form ([`Kernel::tanh_in_place`](crate::Kernel::tanh_in_place)) perform the
 /// same operations per value and give the same bits.
 #[inline(always)]
 pub fn tanh(u: f64) -> f64 {
@@ -204,7 +204,7 @@ pub(crate) fn madd<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 pub(crate) const PORTABLE_FMA: bool = cfg!(any(target_arch = "aarch64", target_feature = "fma"));
 
 /// The logistic function 1 / (1 + e^-v), the activation the evaluator runs (the folded network's
-/// tanh(t) is 2 logistic(2t) - 1, folded into the weights by [`FoldedNet::new`]).
+/// tanh(t) is 2 logistic(2t) - 1, folded into the weights by [`FoldedNet::new`](crate::FoldedNet::new)).
 ///
 /// Branch-free and without a division, so that a loop over it vectorises into multiply-adds only:
 /// with x = min(|v|, 700), f = e^-x = 2^q 2^(j/16) e^r (16 q + j = k = round(-16 x / ln2),

@@ -59,7 +59,7 @@ impl Kernel {
             .unwrap_or(Kernel::Portable)
     }
 
-    /// Whether this kernel fuses multiply-adds (see [`logistic_with`]).
+    /// Whether this kernel fuses multiply-adds (see [`logistic_with`](crate::logistic_with)).
     pub fn fused(self) -> bool {
         match self {
             Kernel::Portable => PORTABLE_FMA,
@@ -67,8 +67,8 @@ impl Kernel {
         }
     }
 
-    /// Apply [`tanh`] to every value in place with this kernel (exposed for tests and
-    /// benchmarks; the evaluator itself runs [`logistic_with`]).
+    /// Apply [`tanh`](crate::tanh) to every value in place with this kernel (exposed for tests and
+    /// benchmarks; the evaluator itself runs [`logistic_with`](crate::logistic_with)).
     pub fn tanh_in_place(self, v: &mut [f64]) -> Result<(), EvalError> {
         if !self.is_available() {
             return Err(EvalError::KernelUnavailable(self));
@@ -84,7 +84,7 @@ impl Kernel {
         Ok(())
     }
 
-    /// Apply the evaluator's activation [`logistic_with`] to every value in place with this kernel
+    /// Apply the evaluator's activation [`logistic_with`](crate::logistic_with) to every value in place with this kernel
     /// (the same bits as the evaluator computes; for tests and benchmarks).
     pub fn logistic_in_place(self, v: &mut [f64]) -> Result<(), EvalError> {
         if !self.is_available() {

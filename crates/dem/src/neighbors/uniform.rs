@@ -8,7 +8,7 @@ use rayon::prelude::*;
 /// `2 r_max + skin` (what LIGGGHTS' `neighbor bin` does for polydisperse systems): a dense bin
 /// array (counting sort, positions gathered in bin order), full 27-cell stencil, one pass,
 /// parallel over fixed chunks of particles.
-/// Same output as [`NeighborGrid::build`]; its cost per particle grows like the cube of the size
+/// Same output as [`NeighborGrid::build`](super::NeighborGrid::build); its cost per particle grows like the cube of the size
 /// ratio, because every bin holds ~(d_max / d_min)³ small grains. Falls back to a sorted-key
 /// binary search when the dense bin array would exceed 8 N bins.
 #[derive(Debug, Default)]
@@ -28,7 +28,7 @@ impl UniformGrid {
         Self::default()
     }
 
-    /// Same contract as [`NeighborGrid::build`].
+    /// Same contract as [`NeighborGrid::build`](super::NeighborGrid::build).
     pub fn build(&mut self, pos: &[[f64; 3]], radius: &[f64], skin: f64, pairs: &mut PairList) {
         assert_eq!(pos.len(), radius.len());
         let n = pos.len();
