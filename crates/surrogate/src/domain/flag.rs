@@ -691,11 +691,18 @@ fn prologue_portable<const FAST: bool>(t: &FlagTree, row: &[f64], z: &mut [f64])
     inr
 }
 
-/// The exact squared distances of a leaf's LANES rows, lane by lane the operations of
-/// `exact_sq`: four partial sums by input index mod 4, added `(s0 + s1) + (s2 + s3)`.
+/// Whether some lane of a leaf block (p4 x LANES, column-wise) has its squared distance to `z`
+/// at most `limit`, lane by lane the operations of `exact_sq`: four partial sums by input index
+/// mod 4, added `(s0 + s1) + (s2 + s3)`. In f64 ([`leaf_hit_portable`]) these are the exact
+/// distances; in f32 ([`leaf32_portable`], `z` the row rounded to f32) the fast first leaf's sums,
+/// whose rounding the margin of its threshold covers.
 #[inline(always)]
-fn leaf_hit_portable(block: &[f64], z: &[f64], e_max: f64) -> bool {
-    let mut acc = [[0.0f64; LANES]; 4];
+fn leaf_sums_within<T>(block: &[T], z: &[T], limit: T) -> bool
+where
+    T: Copy + Default + PartialOrd + std::ops::Add<Output = T> + std::ops::Sub<Output = T>,
+    T: std::ops::Mul<Output = T> + std::ops::AddAssign,
+{
+    let mut acc = [[T::default(); LANES]; 4];
     for (zz, bb) in z.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
         for (q, (a, t)) in acc.iter_mut().zip(bb.chunks_exact(LANES)).enumerate() {
             for (lane, &tl) in t.iter().enumerate() {
@@ -707,9 +714,15 @@ fn leaf_hit_portable(block: &[f64], z: &[f64], e_max: f64) -> bool {
     let [a0, a1, a2, a3] = &acc;
     let mut hit = false;
     for (((&s0, &s1), &s2), &s3) in a0.iter().zip(a1).zip(a2).zip(a3) {
-        hit |= (s0 + s1) + (s2 + s3) <= e_max;
+        hit |= (s0 + s1) + (s2 + s3) <= limit;
     }
     hit
+}
+
+/// The exact squared distances of a leaf's LANES rows: some lane within `e_max`.
+#[inline(always)]
+fn leaf_hit_portable(block: &[f64], z: &[f64], e_max: f64) -> bool {
+    leaf_sums_within(block, z, e_max)
 }
 
 /// The fast first leaf's f32 sums of a leaf's LANES rows (`z32`: the row in f32, p4 values
@@ -717,21 +730,7 @@ fn leaf_hit_portable(block: &[f64], z: &[f64], e_max: f64) -> bool {
 /// threshold covers it).
 #[inline(always)]
 fn leaf32_portable(block: &[f32], z32: &[f32], thr: f32) -> bool {
-    let mut acc = [[0.0f32; LANES]; 4];
-    for (zz, bb) in z32.chunks_exact(4).zip(block.chunks_exact(4 * LANES)) {
-        for (q, (a, t)) in acc.iter_mut().zip(bb.chunks_exact(LANES)).enumerate() {
-            for (lane, &tl) in t.iter().enumerate() {
-                let d = zz[q] - tl;
-                a[lane] += d * d;
-            }
-        }
-    }
-    let [a0, a1, a2, a3] = &acc;
-    let mut hit = false;
-    for (((&s0, &s1), &s2), &s3) in a0.iter().zip(a1).zip(a2).zip(a3) {
-        hit |= (s0 + s1) + (s2 + s3) <= thr;
-    }
-    hit
+    leaf_sums_within(block, z32, thr)
 }
 
 /// `z` rounded to f32 into `z32` (same length or longer), and `|z|^2` (f64, any order).
