@@ -60,14 +60,7 @@ pub(crate) struct Part {
 }
 
 fn part(x: &[f64], row0: usize, p: usize, frac: &[usize], tol: f64) -> Part {
-    let mut pt = Part {
-        nonfinite: None,
-        negative: None,
-        bad_sum: None,
-        bad_count: 0,
-        lo: vec![f64::INFINITY; p],
-        hi: vec![f64::NEG_INFINITY; p],
-    };
+    let mut pt = Part::empty(p);
     let (smax, smin) = (1.0 + tol, 1.0 - tol);
     for (r, row) in x.chunks_exact(p).enumerate() {
         let mut finite = true;
@@ -172,14 +165,7 @@ fn part_avx512<const NC: usize>(
     let zero = _mm512_setzero_pd();
     let mut lo = [_mm512_set1_pd(f64::INFINITY); NC];
     let mut hi = [_mm512_set1_pd(f64::NEG_INFINITY); NC];
-    let mut pt = Part {
-        nonfinite: None,
-        negative: None,
-        bad_sum: None,
-        bad_count: 0,
-        lo: vec![f64::INFINITY; p],
-        hi: vec![f64::NEG_INFINITY; p],
-    };
+    let mut pt = Part::empty(p);
     for t in (0..full).step_by(TILE) {
         let xt = &x[t * p..(t + TILE) * p];
         let mut ok = true;
@@ -226,6 +212,18 @@ fn part_avx512<const NC: usize>(
 }
 
 impl Part {
+    /// The checks of no rows yet over p inputs: no problem, empty column extremes.
+    fn empty(p: usize) -> Self {
+        Part {
+            nonfinite: None,
+            negative: None,
+            bad_sum: None,
+            bad_count: 0,
+            lo: vec![f64::INFINITY; p],
+            hi: vec![f64::NEG_INFINITY; p],
+        }
+    }
+
     /// Whether these rows hold any problem (non-finite, negative fraction or sum off).
     pub(crate) fn has_problem(&self) -> bool {
         self.nonfinite.is_some() || self.negative.is_some() || self.bad_sum.is_some()
