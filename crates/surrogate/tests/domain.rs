@@ -3,19 +3,8 @@
 //! reading of their rules.
 use gravelbed_surrogate::{check_inputs, check_inputs_with, DomainIndex, InputProblem, Kernel};
 
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform().max(1e-300), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
-    }
-}
+mod common;
+use common::Rng;
 
 /// n training rows of p inputs on a few clusters in a `rank`-dimensional subspace (plus two
 /// constant inputs, like the shipped model's empty classes), and the index over them.

@@ -5,18 +5,8 @@ use gravelbed_surrogate::{
     check_inputs_with, DomainIndex, FoldedNet, Kernel, Precision, Predict, PredictSummary,
 };
 
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn below(&mut self, n: usize) -> usize {
-        ((self.uniform() * n as f64) as usize).min(n - 1)
-    }
-}
+mod common;
+use common::Rng;
 
 const P: usize = 12;
 const NFRAC: usize = 8;
