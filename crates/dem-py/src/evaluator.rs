@@ -72,30 +72,39 @@ pub(crate) fn folded_forward<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let err = |e: surrogate::EvalError| PyValueError::new_err(format!("folded_forward: {e}"));
     let precision = parse_precision("folded_forward", precision)?;
-    if threads == Some(0) {
-        return Err(PyValueError::new_err(
-            "folded_forward: `threads`: must be >= 1 or None (all cores)",
-        ));
-    }
-    let (x_shape, x) = dense::<2>(&X, "X", "(n, p)")?;
-    let (a_shape, a) = dense::<2>(&A, "A", "(p, H)")?;
-    let (_, c) = dense::<1>(&c, "c", "(H,)")?;
-    let (b_shape, b) = dense::<2>(&B, "B", "(H, m)")?;
-    let (_, d) = dense::<1>(&d, "d", "(m,)")?;
-    let net = surrogate::FoldedNet::new(&a, a_shape, &c, &b, b_shape, &d).map_err(err)?;
-    net.check_input_shape(x_shape).map_err(err)?;
-    let pool = threads.map(eval_pool).transpose()?;
+    let (x_shape, x, net) = folded_net("folded_forward", &X, &A, &c, &B, &d)?;
     let mut y = vec![0.0f64; x_shape[0] * net.outputs()];
     let kernel = surrogate::Kernel::best();
-    let run = |y: &mut [f64]| net.forward_precision(precision, kernel, true, &x, y);
-    py.detach(|| match &pool {
-        Some(pool) => pool.install(|| run(&mut y)),
-        None => run(&mut y),
-    })
+    in_pool(py, threads, "folded_forward", || {
+        net.forward_precision(precision, kernel, true, &x, &mut y)
+    })?
     .map_err(err)?;
     Ok(PyArray1::from_vec(py, y)
         .reshape([x_shape[0], net.outputs()])?
         .into_any())
+}
+
+/// The input rows `X` (shape, values) and the folded network y = tanh(X A + c) B + d built from
+/// the arrays, with the shapes checked against each other; a network error is reported as
+/// "`what`: error" (the calls that evaluate it).
+#[allow(non_snake_case, clippy::type_complexity)]
+fn folded_net<'a>(
+    what: &str,
+    X: &'a FloatArray<'_>,
+    A: &FloatArray<'_>,
+    c: &FloatArray<'_>,
+    B: &FloatArray<'_>,
+    d: &FloatArray<'_>,
+) -> PyResult<([usize; 2], Cow<'a, [f64]>, surrogate::FoldedNet)> {
+    let err = |e: surrogate::EvalError| PyValueError::new_err(format!("{what}: {e}"));
+    let (x_shape, x) = dense::<2>(X, "X", "(n, p)")?;
+    let (a_shape, a) = dense::<2>(A, "A", "(p, H)")?;
+    let (_, c) = dense::<1>(c, "c", "(H,)")?;
+    let (b_shape, b) = dense::<2>(B, "B", "(H, m)")?;
+    let (_, d) = dense::<1>(d, "d", "(m,)")?;
+    let net = surrogate::FoldedNet::new(&a, a_shape, &c, &b, b_shape, &d).map_err(err)?;
+    net.check_input_shape(x_shape).map_err(err)?;
+    Ok((x_shape, x, net))
 }
 
 /// The pool for `threads` (None: the global pool), run `f` in it with the GIL released.
@@ -178,13 +187,7 @@ pub(crate) fn checked_forward<'py>(
 )> {
     let err = |e: surrogate::EvalError| PyValueError::new_err(format!("checked_forward: {e}"));
     let precision = parse_precision("checked_forward", precision)?;
-    let (x_shape, x) = dense::<2>(&X, "X", "(n, p)")?;
-    let (a_shape, a) = dense::<2>(&A, "A", "(p, H)")?;
-    let (_, c) = dense::<1>(&c, "c", "(H,)")?;
-    let (b_shape, b) = dense::<2>(&B, "B", "(H, m)")?;
-    let (_, d) = dense::<1>(&d, "d", "(m,)")?;
-    let net = surrogate::FoldedNet::new(&a, a_shape, &c, &b, b_shape, &d).map_err(err)?;
-    net.check_input_shape(x_shape).map_err(err)?;
+    let (x_shape, x, net) = folded_net("checked_forward", &X, &A, &c, &B, &d)?;
     let range = match (&range_lo, &range_hi) {
         (Some(lo), Some(hi)) => Some((
             dense::<1>(lo, "range_lo", "(p,)")?.1,
