@@ -94,6 +94,11 @@ _DELETE = object()
 TAMPERED = [
     (("members", 0, "W1", 1, 2), float("nan"), "members[0].W1[1][2]"),
     (("members", 1, "b2"), float("inf"), "members[1].b2"),
+    # finite but so large that a prediction overflows to NaN (schema.py: the bounds)
+    (("members", 0, "W1", 0, 0), 1e308, "members[0].W1[0][0]"),
+    (("members", 0, "b2"), -1e7, "members[0].b2"),
+    (("scaler", "scale", 0), 1e-300, "scaler.scale[0]"),
+    (("target", "mean"), 1e300, "target.mean"),
     (("scaler", "scale", 0), 0.0, "scaler.scale[0]"),
     (("scaler", "mean"), [0.1], "scaler.mean"),
     (("target", "scale"), "0.05", "target.scale"),

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import functools
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Annotated, NoReturn, TypeVar
 
 import typer
@@ -48,10 +49,34 @@ def fail_with(e: BaseException) -> NoReturn:
     fail(escape(str(e) or type(e).__name__))
 
 
-def guard(fn: Callable[[], T], *, also: tuple[type[BaseException], ...] = ()) -> T:
-    """Run ``fn()``; turn the user's errors (and those in ``also``) into one red line and exit status 2."""
+#: Parameters of the commands that name what they write: every other path parameter is an input.
+OUTPUT_PARAMETERS = frozenset({"output", "outdir", "figure"})
+
+
+def input_paths(params: dict[str, object]) -> list[Path]:
+    """The path-valued parameters of a command (a path or a list of paths) that are not outputs."""
+    paths: list[Path] = []
+    for name, v in params.items():
+        if name in OUTPUT_PARAMETERS:
+            continue
+        paths.extend(p for p in (v if isinstance(v, list | tuple) else [v]) if isinstance(p, Path))
+    return paths
+
+
+def guard(
+    fn: Callable[[], T],
+    *,
+    also: tuple[type[BaseException], ...] = (),
+    inputs: Iterable[Path | str | None] = (),
+) -> T:
+    """Run ``fn()``; turn the user's errors (and those in ``also``) into one red line and exit status 2.
+    While it runs the files ``inputs`` cannot be written (gravelbed.io.atomic.protect_inputs): an output
+    named like an input is refused instead of replacing it."""
+    from ..io.atomic import protect_inputs
+
     try:
-        return fn()
+        with protect_inputs(inputs):
+            return fn()
     except typer.Exit:
         raise
     except KeyboardInterrupt:
@@ -65,7 +90,7 @@ def guarded(cb: Callable[..., T]) -> Callable[..., T]:
 
     @functools.wraps(cb)
     def run(*args, **kwargs):
-        return guard(lambda: cb(*args, **kwargs))
+        return guard(lambda: cb(*args, **kwargs), inputs=input_paths(kwargs))
 
     return run
 

@@ -32,6 +32,12 @@ class PercentileFit(StrEnum):
     interpolate = "interpolate"
 
 
+#: Upper limits of counts on the command line (a typo of 100000000 planes or threads hung the machine; the
+#: limits are far above any useful value): worker threads, planes of a profile or dataset, hidden units.
+MAX_THREADS = 1024
+MAX_PLANES = 100_000
+MAX_HIDDEN = 4096
+
 #: gravelbed.learn.features.DEFAULT_FRICTION and PROTOCOLS (not imported here: numpy; tests/test_layering.py
 #: keeps the copies equal): the packing factors of the shipped sample-level surrogate, shown in --help
 DEFAULT_FRICTION = 0.35

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, err_console, fail, guard, out_console
+from ._options import MAX_THREADS
 
 
 @app.command()
@@ -16,7 +17,8 @@ def campaign(
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="campaign folder (resumable)")],
     jobs: Annotated[int, typer.Option("--jobs", "-j", min=1, help="packings at once (local processes)")] = 1,
     threads: Annotated[
-        int | None, typer.Option("--threads", min=1, help="threads per packing (default cores // jobs)")
+        int | None,
+        typer.Option("--threads", min=1, max=MAX_THREADS, help="threads per packing (default cores // jobs)"),
     ] = None,
     scheduler: Annotated[
         str | None, typer.Option("--scheduler", help="dask.distributed scheduler tcp://HOST:PORT")
@@ -121,7 +123,7 @@ def campaign(
         )
         out_console.print(summarize(table).round(1).to_string(index=False), highlight=False, soft_wrap=True)
 
-    guard(go)
+    guard(go, inputs=[design])
 
 
 class _CampaignLines:

@@ -77,4 +77,4 @@ def model_input_cmd(
         for p in written:
             out_console.print(f"wrote {p}", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[layers])

@@ -84,7 +84,7 @@ def export(
         (write_lammps_dump if fmt is ExportFormat.lammps_dump else write_vtk)(snap, output)
         out_console.print(f"wrote {output} ({fmt.value}, {len(snap)} grains)", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[source, model])
 
 
 @app.command("import")
@@ -116,7 +116,7 @@ def import_(
         snap.save(output)
         out_console.print(f"wrote {output} ({len(snap)} grains)", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[dump, container_from])
 
 
 @app.command()

@@ -61,7 +61,7 @@ def regime_cmd(
         )
         console.print(t)
 
-    guard(go)
+    guard(go, inputs=[scenario])
 
 
 @app.command("infiltration-profile")
@@ -117,4 +117,4 @@ def profile_cmd(
         if plot is not None:
             infiltration_profiles_figure(results, plot)
 
-    guard(go)
+    guard(go, inputs=snapshots)

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from ._app import app, err_console, guarded
 from ._app import out_console as console
-from ._options import Friction, Layout, ModelFile, Protocol
+from ._options import MAX_HIDDEN, Friction, Layout, ModelFile, Protocol
 
 #: gravelbed.learn.portable.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
@@ -62,7 +62,7 @@ def train_cmd(
     skill: bool = typer.Option(  # noqa: B008
         True, "--skill/--no-skill", help="--campaign: measure held-out skill for the model card"
     ),
-    hidden: int = typer.Option(8, "--hidden", help="hidden units (paper: 8)"),  # noqa: B008
+    hidden: int = typer.Option(8, "--hidden", min=1, max=MAX_HIDDEN, help="hidden units (paper: 8)"),  # noqa: B008
     ensemble: int = typer.Option(
         5, "--ensemble", help="networks in the ensemble (interval from their spread)"
     ),  # noqa: B008

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from ._app import app, err_console, fail, guard, out_console
+from ._options import MAX_THREADS
 
 
 @app.command()
@@ -16,7 +17,9 @@ def pack(
     scenario: Annotated[Path, typer.Argument(help="scenario TOML file")],
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="output folder")],
     resume: Annotated[bool, typer.Option("--resume", help="continue from the checkpoint in OUTDIR")] = False,
-    threads: Annotated[int | None, typer.Option("--threads", min=1, help="worker threads")] = None,
+    threads: Annotated[
+        int | None, typer.Option("--threads", min=1, max=MAX_THREADS, help="worker threads")
+    ] = None,
     engine: Annotated[str, typer.Option("--engine", help="native | liggghts | lammps")] = "native",
     mpi: Annotated[
         int | None, typer.Option("--mpi", min=1, help="MPI ranks for --engine liggghts|lammps (default 2)")
@@ -74,7 +77,7 @@ def pack(
             if not line.startswith("reached"):
                 err_console.print(f"[yellow]warning:[/] {line}", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[scenario])
 
 
 def porosity_with_margins(snap) -> tuple[float | None, str, str]:
@@ -122,7 +125,7 @@ def _print_summary(snap, path: Path) -> None:
 @app.command()
 def demo(
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="output folder")] = Path("gravelbed-demo"),
-    threads: Annotated[int | None, typer.Option("--threads", min=1)] = None,
+    threads: Annotated[int | None, typer.Option("--threads", min=1, max=MAX_THREADS)] = None,
     grains: Annotated[int, typer.Option("--grains", min=50, help="number of grains")] = 2500,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:

@@ -258,4 +258,4 @@ def porosity_cmd(
         extra = f" and {statistics}" if statistics is not None else ""
         out_console.print(f"wrote {output}, {jpath}{extra}", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[*samples, model])

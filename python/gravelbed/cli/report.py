@@ -93,4 +93,4 @@ def report_cmd(
         write_report(output, text)
         out_console.print(f"wrote {output} ({len(res)} samples, {len(text) / 1e6:.2f} MB)", highlight=False)
 
-    guard(go)
+    guard(go, inputs=[*samples, model])

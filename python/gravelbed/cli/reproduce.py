@@ -9,6 +9,7 @@ import typer
 from rich.markup import escape
 
 from ._app import app, err_console, fail, guard
+from ._options import MAX_HIDDEN, MAX_PLANES, MAX_THREADS
 
 # the stage lines of gravelbed.workflows.reproduce, styled by their first character
 _STYLES = {"·": "dim", "▶": "bold", "✓": "green"}
@@ -36,14 +37,22 @@ def reproduce_cmd(
     examples: Annotated[
         Path | None, typer.Option("--examples", help="folder with the scenario files of the scales")
     ] = None,
-    z_planes: Annotated[int | None, typer.Option("--z-planes", help="planes along the depth")] = None,
-    x_planes: Annotated[int | None, typer.Option("--x-planes", help="planes along the flume")] = None,
+    z_planes: Annotated[
+        int | None, typer.Option("--z-planes", min=1, max=MAX_PLANES, help="planes along the depth")
+    ] = None,
+    x_planes: Annotated[
+        int | None, typer.Option("--x-planes", min=1, max=MAX_PLANES, help="planes along the flume")
+    ] = None,
     classify_by: Annotated[str, typer.Option("--classify-by", help="section (paper) | sphere")] = "section",
-    hidden: Annotated[int, typer.Option("--hidden", help="hidden units of the FNN (paper: 8)")] = 8,
+    hidden: Annotated[
+        int, typer.Option("--hidden", min=1, max=MAX_HIDDEN, help="hidden units of the FNN (paper: 8)")
+    ] = 8,
     ensemble: Annotated[int, typer.Option("--ensemble", help="networks per dataset (paper: 1)")] = 5,
     max_iter: Annotated[int, typer.Option("--max-iter", help="Adam epochs at most")] = 2000,
     seed: Annotated[int, typer.Option("--seed", help="seed of the split and of the FNNs")] = 0,
-    threads: Annotated[int | None, typer.Option("--threads", help="DEM worker threads")] = None,
+    threads: Annotated[
+        int | None, typer.Option("--threads", min=1, max=MAX_THREADS, help="DEM worker threads")
+    ] = None,
     until: Annotated[
         str | None, typer.Option("--until", help="stop after: dem | sections | datasets | fnn")
     ] = None,

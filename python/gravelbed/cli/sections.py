@@ -9,6 +9,7 @@ import typer
 
 from ..grains.classes import PAPER_CLASS_EDGES_MM
 from ._app import app, fail, fail_with, guarded
+from ._options import MAX_PLANES
 
 
 @app.command("sections")
@@ -17,7 +18,9 @@ def sections_cmd(
     snapshot: Annotated[Path, typer.Argument(help="snapshot (.h5) or LAMMPS/LIGGGHTS dump")],
     output: Annotated[Path, typer.Option("-o", "--output", help="profile .parquet (or .csv)")],
     axis: Annotated[str, typer.Option("--axis", help="plane normal: z (depth) or x (along the flume)")] = "z",
-    planes: Annotated[int, typer.Option("--planes", help="number of evenly spaced planes")] = 500,
+    planes: Annotated[
+        int, typer.Option("--planes", min=1, max=MAX_PLANES, help="number of evenly spaced planes")
+    ] = 500,
     classify_by: Annotated[
         str,
         typer.Option("--classify-by", help="sphere (grain d, default) | section (circle D_ik) | both"),
@@ -88,8 +91,12 @@ def dataset_cmd(
         typer.Option("--percolation", help="percolation packing (.h5 or dump); repeat for several"),
     ],
     output: Annotated[Path, typer.Option("-o", "--output", help="output folder")] = Path("datasets"),
-    z_planes: Annotated[int, typer.Option("--z-planes", help="planes along depth")] = 500,
-    x_planes: Annotated[int, typer.Option("--x-planes", help="planes along the flume")] = 800,
+    z_planes: Annotated[
+        int, typer.Option("--z-planes", min=1, max=MAX_PLANES, help="planes along depth")
+    ] = 500,
+    x_planes: Annotated[
+        int, typer.Option("--x-planes", min=1, max=MAX_PLANES, help="planes along the flume")
+    ] = 800,
     seed: Annotated[int, typer.Option("--seed", help="seed of the 80/20 split")] = 0,
     classify_by: Annotated[str, typer.Option("--classify-by", help="sphere | section")] = "sphere",
 ):

@@ -14,17 +14,21 @@ Two calling conventions over one implementation:
 
 :func:`atomic_write_many` writes a set of files all-or-nothing; :func:`stale_temporaries` finds the
 temporary files a killed writer left behind; :func:`write_error` turns a failed write into one clean
-``[Errno N] reason: 'FILE'`` naming the file the user asked for.
+``[Errno N] reason: 'FILE'`` naming the file the user asked for. Inside :func:`protect_inputs` (every CLI
+command holds its input files there) a write onto one of those files is refused before anything is
+written: ``-o`` naming the command's own input never replaces it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import glob
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 __all__ = [
@@ -32,6 +36,7 @@ __all__ = [
     "atomic_write",
     "atomic_write_many",
     "atomic_write_text",
+    "protect_inputs",
     "stale_temporaries",
     "write_error",
 ]
@@ -52,6 +57,46 @@ def write_error(exc: BaseException, path: str | os.PathLike) -> OSError | None:
     return OSError(err, os.strerror(err), os.fspath(path))
 
 
+#: The files the running command reads (see :func:`protect_inputs`).
+_PROTECTED: contextvars.ContextVar[tuple[Path, ...]] = contextvars.ContextVar("gravelbed_inputs", default=())
+
+
+@contextlib.contextmanager
+def protect_inputs(paths: Iterable[str | os.PathLike | None]) -> Iterator[None]:
+    """While the block runs, a write (any function of this module) onto one of ``paths`` — the same file by
+    name, symbolic link or hard link — raises ValueError naming both before a byte is written. Paths that
+    name no existing file are ignored; a glob pattern protects the files it matches (commands that take
+    globs expand them later)."""
+    files: list[Path] = []
+    for p in paths:
+        if p is None:
+            continue
+        text = os.fspath(p)
+        for q in glob.glob(text) if glob.has_magic(text) else [text]:
+            if os.path.isfile(q):
+                files.append(Path(q))
+    token = _PROTECTED.set(_PROTECTED.get() + tuple(files))
+    try:
+        yield
+    finally:
+        _PROTECTED.reset(token)
+
+
+def _refuse_input(target: Path) -> None:
+    """ValueError when ``target`` is one of the files :func:`protect_inputs` holds."""
+    for p in _PROTECTED.get():
+        try:
+            same = os.path.samefile(target, p) if target.exists() else target.resolve() == p.resolve()
+        except OSError:
+            same = False
+        if same:
+            where = "" if os.path.abspath(target) == os.path.abspath(p) else f" (the same file as {p})"
+            raise ValueError(
+                f"{target}: is an input of this command{where}; give the output another name "
+                "(the input is left as it was)"
+            )
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -59,7 +104,9 @@ def _umask() -> int:
 
 
 def _temporary(target: Path, suffix: str = ".tmp") -> str:
-    """An empty temporary file beside ``target`` (its folder created), named ``.NAME.XXXXXXXX{suffix}``."""
+    """An empty temporary file beside ``target`` (its folder created), named ``.NAME.XXXXXXXX{suffix}``;
+    refused (ValueError) when ``target`` is an input of the running command (:func:`protect_inputs`)."""
+    _refuse_input(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix, dir=target.parent)
     os.close(fd)

@@ -396,7 +396,30 @@ def load_dataset(path) -> tuple[pd.DataFrame, dict]:
         raise ValueError(
             f"dataset: {path} has no 'gravelbed' metadata (not written by gravelbed.learn.datasets)"
         )
+    _check_columns(path, df, meta)
     return df, meta
+
+
+def _check_columns(path: Path, df: pd.DataFrame, meta: dict) -> None:
+    """ValueError naming the file and the column when the target or a feature column its metadata names is
+    missing, not numeric or not finite, or a porosity lies outside [0, 1] (a tampered or hand-edited table
+    would otherwise end in a KeyError, or train on strings or on porosity -5)."""
+    columns = ["porosity", *(c for c in meta.get("feature_columns") or [] if c != "porosity")]
+    for c in columns:
+        if c not in df.columns:
+            raise ValueError(f"dataset: {path}: column {c!r} is missing (the metadata names it)")
+        col = df[c]
+        if not pd.api.types.is_numeric_dtype(col) or pd.api.types.is_bool_dtype(col):
+            raise ValueError(f"dataset: {path}: column {c!r} must be numeric, got {col.dtype}")
+        v = col.to_numpy(dtype=float)
+        if not np.isfinite(v).all():
+            raise ValueError(
+                f"dataset: {path}: column {c!r} row {int(np.argmin(np.isfinite(v)))} is not finite"
+            )
+    y = df["porosity"].to_numpy(dtype=float)
+    if len(y) and not ((y >= 0) & (y <= 1)).all():
+        k = int(np.argmax((y < 0) | (y > 1)))
+        raise ValueError(f"dataset: {path}: porosity row {k} = {y[k]:g}, allowed 0-1")
 
 
 def combine(paths: Sequence[str | Path], test_fraction: float = 0.2, seed: int = 0):

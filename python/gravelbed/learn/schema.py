@@ -4,8 +4,13 @@ A model file may come from someone else, and its strings reach generated source 
 --format c|fortran``), so a load checks every field the evaluator and the code generator use: types
 (strict: no ``"1.5"`` for a number, no ``true`` for a count), shapes (one weight row per input, the same
 hidden size in every member, one range bound per input), finite numbers (a NaN weight would make every
-prediction NaN) and identifier-only feature names. Fields that are only metadata (training settings,
-metrics, versions) are not interpreted and may hold anything JSON allows.
+prediction NaN) of bounded size, and identifier-only feature names. The bounds keep every prediction finite
+for inputs up to 1e12 in size: weights, biases, the target's mean and scale within ±1e6, the input scaler's
+mean within ±1e12 and its scale within [1e-12, 1e12], so that a standardised input is below ~2e24, a
+hidden unit's sum below 1000 × 2e24 × 1e6 and the output below 1e6 × 1001 × 1e6 + 1e6 (a weight of 1e308
+passed the finite check and made `predict` print NaN). Trained weights are of order 1–100. Fields that
+are only metadata (training settings, metrics, versions) are not interpreted and may hold anything JSON
+allows.
 
 :func:`validate_model_doc` raises :class:`ModelFileError` naming the file and the field, e.g.::
 
@@ -31,6 +36,11 @@ class ModelFileError(ValueError):
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+#: a network weight or bias, and the target's mean (see the module documentation)
+Weight = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
+#: an input's mean and range bounds, and the inputs' scale
+InputValue = Annotated[float, Field(ge=-1e12, le=1e12, allow_inf_nan=False)]
+InputScale = Annotated[float, Field(ge=1e-12, le=1e12, allow_inf_nan=False)]
 Name = Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,62}$")]
 
 
@@ -46,20 +56,20 @@ class _InputSchema(_Strict):
 
 
 class _Scaler(_Strict):
-    mean: list[Finite]
-    scale: list[Positive]
+    mean: list[InputValue]
+    scale: list[InputScale]
 
 
 class _Target(_Strict):
-    mean: Finite
-    scale: Positive
+    mean: Weight
+    scale: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
 
 
 class _Member(_Strict):
-    W1: Annotated[list[list[Finite]], Field(min_length=1)]
-    b1: Annotated[list[Finite], Field(min_length=1)]
-    W2: Annotated[list[Finite], Field(min_length=1)]
-    b2: Finite
+    W1: Annotated[list[list[Weight]], Field(min_length=1)]
+    b1: Annotated[list[Weight], Field(min_length=1)]
+    W2: Annotated[list[Weight], Field(min_length=1)]
+    b2: Weight
 
 
 class _Range(_Strict):

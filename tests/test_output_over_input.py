@@ -1,0 +1,104 @@
+"""No command replaces its own input: ``-o`` naming an input file (by name, symbolic or hard link) exits 2
+with one line naming both, and the input keeps its bytes (gravelbed.io.atomic.protect_inputs, held by every
+command through the CLI's one error path)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from gravelbed.cli import app
+from gravelbed.io.atomic import atomic_write_many, atomic_write_text, protect_inputs
+from gravelbed.snapshot import Container, Snapshot
+
+ROOT = Path(__file__).resolve().parents[1]
+runner = CliRunner()
+
+
+def _snapshot(path: Path) -> Path:
+    n = 5
+    Snapshot(
+        ids=np.arange(1, n + 1),
+        types=np.zeros(n),
+        positions=np.full((n, 3), 0.05) + np.arange(n)[:, None] * 0.01,
+        velocities=np.zeros((n, 3)),
+        angular_velocities=np.zeros((n, 3)),
+        radii=np.full(n, 0.004),
+        masses=np.full(n, 1e-4),
+        container=Container(kind="box", lo=(0, 0, 0), hi=(0.1, 0.1, 0.1)),
+    ).save(path)
+    return path
+
+
+def _cases(tmp_path: Path):
+    sample = tmp_path / "sample.csv"
+    shutil.copy(ROOT / "examples" / "samples" / "sieve_example.csv", sample)
+    layers = tmp_path / "layers.csv"
+    shutil.copy(ROOT / "examples" / "layers" / "three_layer_bed.csv", layers)
+    model = tmp_path / "model.json"
+    shutil.copy(ROOT / "python" / "gravelbed" / "data" / "models" / "porosity-sample-v2.json", model)
+    snap = _snapshot(tmp_path / "snap.h5")
+    linked = tmp_path / "linked.h5"
+    os.link(snap, linked)
+    symlinked = tmp_path / "symlinked.c"
+    symlinked.symlink_to(model)
+    return [
+        (["porosity", str(sample), "-o", str(sample)], sample),
+        (["sections", str(snap), "-o", str(snap)], snap),
+        (["export", str(snap), "--format", "vtk", "-o", str(linked)], snap),
+        (["export", "--model", str(model), "--format", "fortran", "-o", str(model)], model),
+        (["export", str(model), "--format", "c", "-o", str(symlinked)], model),
+        (["model-input", str(layers), "--model", "gaia", "-o", str(layers)], layers),
+    ]
+
+
+def test_an_output_over_an_input_is_refused_and_the_input_kept(tmp_path):
+    for args, victim in _cases(tmp_path):
+        before = victim.read_bytes()
+        r = runner.invoke(app, args)
+        err = r.stderr.strip()
+        assert r.exit_code == 2, (args, r.output, r.exception)
+        assert "is an input of this command" in err and len(err.splitlines()) == 1, (args, err)
+        assert victim.read_bytes() == before, args
+        assert not list(tmp_path.glob(".*.tmp")), args
+
+
+def test_a_dataset_is_not_replaced_by_the_model_trained_on_it(tmp_path):
+    import pandas as pd
+
+    d = tmp_path / "d.parquet"
+    pd.DataFrame({"a": [0.1, 0.2], "porosity": [0.3, 0.4]}).to_parquet(d)
+    before = d.read_bytes()
+    r = runner.invoke(app, ["train", str(d), "-o", str(d)])
+    assert r.exit_code == 2, r.output
+    assert d.read_bytes() == before
+
+
+def test_protect_inputs_refuses_before_writing_and_only_inside(tmp_path):
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    a.write_text("input")
+    with protect_inputs([a, None, tmp_path / "missing.txt"]):
+        with pytest.raises(ValueError, match="a.txt: is an input"):
+            atomic_write_text(a, "output")
+        # all or nothing: the other file of the set is not written either
+        with pytest.raises(ValueError, match="is an input"):
+            atomic_write_many(
+                [(b, lambda t: Path(t).write_text("x")), (a, lambda t: Path(t).write_text("y"))]
+            )
+        assert not b.exists()
+        atomic_write_text(tmp_path / "missing.txt", "a new file is fine")
+    assert a.read_text() == "input"
+    atomic_write_text(a, "outside the block a write is allowed")
+    assert a.read_text().startswith("outside")
+
+
+def test_a_glob_protects_the_files_it_matches(tmp_path):
+    a = tmp_path / "s1.csv"
+    a.write_text("x")
+    with protect_inputs([tmp_path / "s*.csv"]), pytest.raises(ValueError, match="is an input"):
+        atomic_write_text(a, "y")
