@@ -28,7 +28,14 @@ from typer.testing import CliRunner
 
 from gravelbed.cli import app
 from gravelbed.coupling import codegen
-from gravelbed.learn.portable import FORMAT, FORMAT_VERSION, PortableModel, load_model
+from gravelbed.learn.portable import (
+    FORMAT,
+    FORMAT_VERSION,
+    IN_PACKING,
+    PortableModel,
+    load_model,
+    model_scope,
+)
 from gravelbed.learn.schema import ModelFileError
 
 GCC = shutil.which("gcc")
@@ -178,6 +185,17 @@ def test_cli_predict_and_export_refuse_tampered_model_with_exit_2(tmp_path):
     assert r.exit_code == 2, r.output
     assert "members[0].W1[0][0]" in r.output
     assert not out.exists() and not out.with_suffix(".h").exists()
+
+
+def test_a_scope_text_from_the_file_is_shown_only_if_it_is_a_known_one(tmp_path):
+    # printed beside every interval: a newline or terminal escapes from a foreign file must not reach it
+    for scope in ("*/ #include </etc/passwd>\nlooks official", "\x1b[31mred", ""):
+        m = PortableModel({**_doc(), "scope": scope}, source="m.json")
+        assert model_scope(m) == IN_PACKING
+    assert (
+        model_scope(PortableModel({**_doc(), "scope": "held-out packings"}, source="m.json"))
+        == "held-out packings"
+    )
 
 
 def test_comment_text_cannot_close_a_comment():

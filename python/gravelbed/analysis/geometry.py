@@ -245,8 +245,14 @@ def bed_geometry(snapshot, surface: float | str = "auto", surface_window: float 
         zs = float(surface)
         w = float(surface_window) if surface_window is not None else None  # not used
         method = "given"
-        if not (z_floor < zs):
-            raise SectionsError(f"surface: {zs} m must be above the bed floor z_floor = {z_floor} m")
+        # a surface above the container (or, open at the top, above the highest grain) only adds empty
+        # space: 100 m in a 0.3 m box gave a mean planar porosity of 1.0 without a word
+        z_max = max(z_top, hi[2]) if hi[2] is not None and math.isfinite(hi[2]) else z_top
+        if not (z_floor < zs <= z_max):
+            raise SectionsError(
+                f"surface: {zs} m is outside the bed (allowed: above the floor z_floor = {z_floor:.6g} m and "
+                f"at most {z_max:.6g} m, the top of the container or of the highest grain)"
+            )
     hi = [hi[0], hi[1], zs]
     lo = [lo[0], lo[1], z_floor]
     per = _periodic_of(container) if kind == "box" else (False, False)

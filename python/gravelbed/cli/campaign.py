@@ -105,9 +105,14 @@ def campaign(
                 log=lambda m: out_console.print(m, highlight=False),
             )
         except KeyboardInterrupt:
-            fail(
-                f"interrupted: {outdir}/campaign.parquet holds what is done; rerun the same command to resume"
+            table = outdir / "campaign.parquet"
+            # the table is written at the end of a run: before that, the packings' own folders hold it
+            kept = (
+                f"{table} holds what is done"
+                if table.exists()
+                else f"the finished packings are in {outdir / 'runs'}"
             )
+            fail(f"interrupted: {kept}; rerun the same command to resume")
         finally:
             if isinstance(prog, _CampaignBar):
                 prog.close()

@@ -645,10 +645,12 @@ def model_scope(model) -> str:
     """Scope of a model's interval and scores: the ``scope`` its file records, else derived from its
     ``split`` (:func:`skill_scope`); a model that records neither (hand-made, older files) counts as
     :data:`IN_PACKING`, since nothing says it was measured on new beds. A sample-level model
-    (``kind: "sample"``) is :data:`HELD_OUT_GSDS`."""
+    (``kind: "sample"``) is :data:`HELD_OUT_GSDS`. A recorded scope is taken only if it is one of these
+    three: the text is printed beside every interval, and a model file from elsewhere could put anything
+    there (a newline, terminal escapes)."""
     doc = model.doc if hasattr(model, "doc") else dict(getattr(model, "metadata_", {}) or {})
     scope = doc.get("scope")
-    if isinstance(scope, str) and scope:
+    if scope in (IN_PACKING, HELD_OUT_PACKINGS, HELD_OUT_GSDS):
         return scope
     if doc.get("kind") == "sample":  # interval calibrated on grouped (whole-GSD) out-of-fold predictions
         return HELD_OUT_GSDS
