@@ -3,6 +3,7 @@ here, the numbers in it are the input's (thicknesses, fractions summing to 1, cl
 porosity of each layer is the chosen predictor's value computed independently in this file."""
 
 import csv
+import dataclasses
 import json
 import math
 import re
@@ -15,6 +16,7 @@ from typer.testing import CliRunner
 
 from gravelbed import coupling as MI
 from gravelbed.cli import app
+from gravelbed.coupling.safe_text import layer_text, one_line
 from gravelbed.grains import predictors as P
 
 EDGES = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0]
@@ -577,3 +579,183 @@ def test_cli(layers_csv, tmp_path):
     assert "substrate" in r.output
     r = runner.invoke(app, ["model-input", str(layers_csv), "--model", "foo", "-o", str(out)])
     assert r.exit_code == 2 and "must be one of gaia" in r.output and "Traceback" not in r.output
+
+
+# ---- layer names: checked when read, printed only through one sanitiser ------------------------------
+
+FORTRAN_INJECTION = "x\n      call execute_command_line('touch /tmp/PWNED_F')\n!"
+CAS_INJECTION = "/\nGRAIN DIAMETERS = 1e9"
+HOSTILE = [
+    FORTRAN_INJECTION,
+    CAS_INJECTION,
+    "a\r\n[Layer]\n   Thick = 99",  # Delft3D INI
+    "a\n&namsedim_init\nl_unised = .false.\n/",  # a namelist group
+    "*/ x /*",
+    "a'b",
+    'a"b',
+    "a!b",
+    "a#b#",
+    "a,b",
+    "a=b",
+    "a&b",
+    "a;b",
+    "a\tb",
+    "a\x1b[31mred",
+    "a\u2028b",
+    "a\x00b",
+    "[bold]x[/bold]",
+    "x" * 33,
+    "",
+]
+
+
+def _hostile_csv(path, name):
+    """The three-layer CSV of the examples with the top layer's name replaced by ``name`` (CSV-quoted)."""
+    rows = [["layer", "thickness_m"] + [f"{a:g}-{b:g}" for a, b in zip(EDGES[:-1], EDGES[1:], strict=True)]]
+    rows += [[n, str(t), *map(str, f)] for n, (t, f) in LAYERS.items()]
+    rows[1][0] = name
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        csv.writer(fh).writerows(rows)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("model", "name", "siblings"),
+    [
+        ("gaia", FORTRAN_INJECTION, ["f_user_bed_init.f"]),
+        ("gaia", CAS_INJECTION, ["f_user_bed_init.f"]),
+        ("delft3d", "a\n[Layer]\n   Thick = 99", ["f_inicomp.ini", "f.sed"]),
+        ("hecras", "a,b", []),
+    ],
+)
+def test_cli_refuses_an_injected_layer_name_before_writing(tmp_path, model, name, siblings):
+    layers = _hostile_csv(tmp_path / "hostile.csv", name)
+    out = tmp_path / "f.cas"
+    r = CliRunner().invoke(app, ["model-input", str(layers), "--model", model, "-o", str(out)])
+    assert r.exit_code == 2, r.output
+    msg = r.output.strip()
+    assert "Traceback" not in msg and len(msg.splitlines()) == 1, msg  # one line
+    assert str(layers) in msg and "layer row 1, column 'layer'" in msg
+    assert "a layer name must be 1-32 characters: ASCII letters, digits" in msg
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hostile.csv"]  # nothing written
+    assert not any((tmp_path / s).exists() for s in siblings)
+
+
+def test_cli_injection_leaves_the_name_escaped_and_cut_in_the_message(tmp_path):
+    layers = _hostile_csv(tmp_path / "l.csv", FORTRAN_INJECTION)
+    r = CliRunner().invoke(
+        app, ["model-input", str(layers), "--model", "gaia", "-o", str(tmp_path / "f.cas")]
+    )
+    assert r.exit_code == 2
+    assert '= "x\\n      call execute_command_line(\'touch"...: a layer name' in r.output  # repr, cut
+    assert "\n      call" not in r.output and "PWNED" not in r.output
+
+
+@pytest.mark.parametrize("name", HOSTILE)
+def test_read_and_build_refuse_a_name_outside_the_pattern(tmp_path, name):
+    with pytest.raises(ValueError, match=r"layer row 1, column 'layer' = .*: a layer name must be 1-32"):
+        MI.read_layers(_hostile_csv(tmp_path / "l.csv", name))
+    with pytest.raises(ValueError, match=r"layers\[0\]\.name = .*: a layer name must be"):
+        MI.layered_bed([name], [0.1], [[0.5, 0.5]], edges_mm=[1, 2, 4])
+    good = MI.layered_bed(["ok"], [0.1], [[0.5, 0.5]], edges_mm=[1, 2, 4])
+    with pytest.raises(ValueError, match="a layer name must be"):
+        MI.BedLayer(name, 0.1, good.layers[0].sample)
+    with pytest.raises(ValueError, match="a layer name must be"):
+        dataclasses.replace(good.layers[0], name=name)
+
+
+def test_valid_names_pass_and_the_toml_name_is_checked(tmp_path):
+    names = ["armour", "Layer 2", "sub-surface.v1", "_x", "A" * 32, "9"]
+    bed = MI.layered_bed(names, [0.1] * 6, [[0.5, 0.5]] * 6, edges_mm=[1, 2, 4])
+    assert [lay.name for lay in bed.layers] == names
+    for outer in (" lead", "trail ", "a\n"):  # the CSV reader strips a cell; the name itself may not
+        with pytest.raises(ValueError, match=r"layers\[0\]\.name = .*: a layer name must be"):
+            MI.layered_bed([outer], [0.1], [[0.5, 0.5]], edges_mm=[1, 2, 4])
+    assert MI.read_layers(_hostile_csv(tmp_path / "s.csv", " lead ")).layers[0].name == "lead"
+    toml = tmp_path / "bad.toml"
+    toml.write_text(
+        'class_edges_mm = [2, 4]\n[[layers]]\nname = "a/b"\nthickness_m = 0.1\nfractions = [1.0]\n'
+    )
+    with pytest.raises(
+        ValueError, match=rf"^{re.escape(str(toml))}: layers\[0\]\.name = 'a/b': a layer name"
+    ):
+        MI.read_layers(toml)
+
+
+@pytest.mark.parametrize("name", HOSTILE)
+def test_layer_text_leaves_no_line_break_quote_or_comment_sign(name):
+    t = layer_text(name)
+    assert t.isprintable() and t.isascii() and len(t) <= 32
+    assert not any(c in t for c in "\n\r'\"!/*#=&$,;[]()\t")
+    assert "*/" not in t and "/*" not in t
+    assert len(layer_text(name + "\n" + name)) <= 32
+
+
+def test_layer_text_and_one_line_keep_valid_text_unchanged():
+    for name in ["armour", "Layer 2", "sub-surface.v1", "A" * 32]:
+        assert layer_text(name) == name
+    for line in [
+        "input: /data/bed (v2).csv",
+        "porosity: surrogate x.json — gravelbed.surrogate.load_model(x)",
+    ]:
+        assert one_line(line) == line
+    assert one_line("a\nb\r\tc\u2028") == "a_b__c_"
+
+
+def test_every_writer_prints_a_name_that_got_past_the_check_through_the_sanitiser(tmp_path):
+    """Defence in depth: a bed whose name was changed after the check (here by force on the frozen
+    dataclass) still gives files with no extra line and the name's breakout neutralised."""
+    both = {
+        "gaia": write_csv(tmp_path / "l.csv"),
+        "delft3d": tmp_path / "l.csv",
+        "hecras": tmp_path / "l.csv",
+    }
+    f = LAYERS["subsurface"][1]
+    uni = write_csv(tmp_path / "u.csv", {"armour": (0.2, f), "lower": (0.2, f)})
+    both |= {"schism": uni, "mustang": uni}
+    for model, path in both.items():
+        bed = MI.read_layers(path)
+        por = MI.layer_porosity(bed, "komura")
+        clean = MI.model_input_files(bed, por, model, "f.cas")
+        for evil in (FORTRAN_INJECTION, CAS_INJECTION, "a\n&namsedim_init\n/", "x,y"):
+            object.__setattr__(bed.layers[0], "name", evil)
+            files = MI.model_input_files(bed, por, model, "f.cas")
+            for role, text in files.items():
+                assert len(text.splitlines()) == len(clean[role].splitlines()), (model, role, evil)
+                assert "execute_command_line(" not in text
+                for line, was in zip(text.splitlines(), clean[role].splitlines(), strict=True):
+                    # only comment lines change (and HEC-RAS's column names), never a keyword line
+                    assert line == was or line[:1] in "/!#:" or line.startswith("class,"), (model, line)
+                for sign in "'\"!/#*=&$,;":  # no comment sign, quote or separator more than with 'armour'
+                    assert text.count(sign) == clean[role].count(sign), (model, role, evil, sign)
+                assert layer_text(evil) in text
+            object.__setattr__(bed.layers[0], "name", "armour")
+
+
+def test_a_layers_file_with_a_utf8_bom_is_read(layers_csv, tmp_path):
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes(b"\xef\xbb\xbf" + layers_csv.read_bytes().split(b"\n", 1)[1])  # BOM before the header
+    a, b = MI.read_layers(layers_csv), MI.read_layers(bom)
+    assert [lay.name for lay in b.layers] == list(LAYERS)
+    np.testing.assert_array_equal(a.fractions, b.fractions)
+    toml = tmp_path / "bom.toml"
+    toml.write_bytes(
+        b"\xef\xbb\xbfclass_edges_mm = [2, 4]\n[[layers]]\nname = 'a'\nthickness_m = 0.1\nfractions = [1.0]\n"
+    )
+    assert MI.read_layers(toml).layers[0].name == "a"
+    r = CliRunner().invoke(app, ["model-input", str(bom), "--model", "gaia", "-o", str(tmp_path / "g.cas"),
+                                 "--porosity-from", "komura"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+
+
+def test_errors_of_a_layers_file_name_the_file(tmp_path):
+    dup = write_csv(tmp_path / "dup.csv", {"a": (0.1, [1, 0, 0, 0, 0, 0]), "b": (0.1, [1, 0, 0, 0, 0, 0])})
+    dup.write_text(dup.read_text().replace("\nb,", "\na,"))
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(dup))}: layer names must be unique"):
+        MI.read_layers(dup)
+    nan = write_csv(tmp_path / "nan.csv", {"armour": (float("nan"), [1, 0, 0, 0, 0, 0])})
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(nan))}: layers\[armour\]\.thickness_m = nan"):
+        MI.read_layers(nan)
+    r = CliRunner().invoke(app, ["model-input", str(nan), "--model", "gaia", "-o", str(tmp_path / "g.cas")])
+    assert r.exit_code == 2 and str(nan) in r.output and "thickness_m = nan" in r.output
+    assert not (tmp_path / "g.cas").exists()

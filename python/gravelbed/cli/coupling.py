@@ -45,6 +45,7 @@ def model_input_cmd(
     """Write a model's bed-layer input (GAIA, Delft3D, SCHISM, MUSTANG, HEC-RAS) with gravelbed
     porosities."""
     from ..coupling import write_model_input
+    from ..coupling.safe_text import layer_text  # a name is checked when read; printed safe all the same
 
     def go():
         bed, por, written = write_model_input(
@@ -67,13 +68,18 @@ def model_input_cmd(
             t.add_column(c, justify="left" if c in ("layer", "note") else "right", overflow="fold")
         ivs = por.intervals or [None] * len(bed.layers)
         for lay, n, flag, iv in zip(bed.layers, por.values, por.flags, ivs, strict=True):
-            row = [lay.name, f"{lay.thickness_m:.4g}", f"{lay.sample.percentile(50):.4g}", f"{n:.4f}"]
+            row = [
+                layer_text(lay.name),
+                f"{lay.thickness_m:.4g}",
+                f"{lay.sample.percentile(50):.4g}",
+                f"{n:.4f}",
+            ]
             if por.intervals:
                 row.append(f"{iv[0]:.3f}-{iv[1]:.3f}" if iv is not None else "")
             t.add_row(*row, flag)
         out_console.print(t)
         for lay, dom in zip(bed.layers, por.domain, strict=False):
-            out_console.print(f"{lay.name}: {dom}", highlight=False)
+            out_console.print(f"{layer_text(lay.name)}: {dom}", highlight=False, markup=False)
         for p in written:
             out_console.print(f"wrote {p}", highlight=False)
 

@@ -17,8 +17,12 @@ the nearest training GSD), and a layer outside it is flagged.
 
 Input layout (``read_layers``), diameters in **mm**, thicknesses in **m**:
 
-CSV — one row per layer, top first; class columns named ``lo-hi`` (class edges, mm, contiguous) or
-``d`` (representative diameter, mm)::
+A layer name is 1–32 characters: ASCII letters, digits, ``_``, ``-``, ``.`` and spaces between them
+(:data:`gravelbed.coupling.safe_text.LAYER_NAME`); it is printed into the generated files, so anything
+else is refused.
+
+CSV (UTF-8, with or without a BOM) — one row per layer, top first; class columns named ``lo-hi`` (class
+edges, mm, contiguous) or ``d`` (representative diameter, mm)::
 
     layer,thickness_m,2-4,4-8,8-16,16-32
     armour,0.10,0.05,0.15,0.40,0.40
@@ -49,6 +53,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ..grains import predictors
 from ..grains.sample import FRACTION_SUM_TOL, GrainSizeSample
+from .safe_text import LAYER_NAME, LAYER_NAME_RULE, quoted
 
 __all__ = [
     "PREDICTOR_METHODS",
@@ -59,6 +64,7 @@ __all__ = [
     "LayeredBed",
     "LayerPorosity",
     "read_layers",
+    "check_layer_name",
     "layered_bed",
     "layer_porosity",
 ]
@@ -71,13 +77,33 @@ PACKING_N0 = 0.36  # monosized porosity of the packing models, as gravelbed.lear
 # layered bed
 
 
+def check_layer_name(name: object, where: str = "layer name") -> str:
+    """``name`` if it is a layer name (:data:`~gravelbed.coupling.safe_text.LAYER_NAME`), else a ValueError
+    naming ``where``, showing the name on one line and giving the allowed form."""
+    if not (isinstance(name, str) and LAYER_NAME.fullmatch(name)):
+        raise ValueError(f"{where} = {quoted(name)}: a layer name must be {LAYER_NAME_RULE}")
+    return name
+
+
+def _check_names(names: Sequence[object]) -> list[str]:
+    """Every name a layer name (``layers[i].name``) and no two alike."""
+    out = [check_layer_name(n, f"layers[{i}].name") for i, n in enumerate(names)]
+    if len(set(out)) != len(out):
+        raise ValueError(f"layer names must be unique, got {out}")
+    return out
+
+
 @dataclass(frozen=True)
 class BedLayer:
-    """One bed layer: a name, its thickness (m) and its grain-size sample (mass fractions)."""
+    """One bed layer: a name (:func:`check_layer_name`), its thickness (m) and its grain-size sample (mass
+    fractions)."""
 
     name: str
     thickness_m: float
     sample: GrainSizeSample
+
+    def __post_init__(self) -> None:
+        check_layer_name(self.name)
 
 
 @dataclass(frozen=True)
@@ -88,6 +114,9 @@ class LayeredBed:
     edges_mm: tuple[float, ...]
     source: str = "layers"
     density: float = DEFAULT_DENSITY
+
+    def __post_init__(self) -> None:
+        _check_names([lay.name for lay in self.layers])
 
     @property
     def diameters_mm(self) -> np.ndarray:
@@ -142,7 +171,8 @@ def layered_bed(
 ) -> LayeredBed:
     """Check and build a :class:`LayeredBed`; exactly one of ``edges_mm`` (n+1 class edges, mm) or
     ``diameters_mm`` (n representative diameters, mm, taken as log mid-points of their classes, see
-    :meth:`GrainSizeSample.from_representative_diameters`). Bad input → ValueError naming the field."""
+    :meth:`GrainSizeSample.from_representative_diameters`); ``names``: layer names
+    (:func:`check_layer_name`), unique. Bad input → ValueError naming the field."""
     if (edges_mm is None) == (diameters_mm is None):
         raise ValueError("classes: give exactly one of class edges or representative diameters")
     if not names:
@@ -154,8 +184,7 @@ def layered_bed(
         )
     if not (math.isfinite(density) and 500.0 <= density <= 20000.0):
         raise ValueError(f"density = {density}: must be a grain density in [500, 20000] kg/m³")
-    if len(set(names)) != len(names):
-        raise ValueError(f"layer names must be unique, got {list(names)}")
+    names = _check_names([str(n) for n in names])
     n_cls = (len(edges_mm) - 1) if edges_mm is not None else len(diameters_mm or ())
     layers = []
     edges: tuple[float, ...] | None = None
@@ -180,7 +209,7 @@ def layered_bed(
         except ValueError as e:
             raise ValueError(f"classes: {e}") from None
         edges = smp.edges_mm
-        layers.append(BedLayer(str(name), t, smp))
+        layers.append(BedLayer(name, t, smp))
     assert edges is not None
     return LayeredBed(tuple(layers), edges, source, float(density))
 
@@ -202,8 +231,12 @@ def _class_header(h: str) -> tuple[str, tuple[float, ...]]:
 
 
 def _read_csv(path: Path, density: float | None) -> LayeredBed:
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    # utf-8-sig: a UTF-8 BOM (a spreadsheet's CSV export) is not part of the first header cell
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{path}: not UTF-8 text (byte {e.start}: {e.reason})") from None
     if len(rows) < 2:
         raise ValueError(f"{path}: needs a header row and at least one layer row")
     head = [h.strip() for h in rows[0]]
@@ -230,25 +263,32 @@ def _read_csv(path: Path, density: float | None) -> LayeredBed:
     for k, r in enumerate(rows[1:], start=1):
         if len(r) != len(head):
             raise ValueError(f"{path}: layer row {k} has {len(r)} fields, the header {len(head)}")
-        names.append(r[i_name].strip())
+        names.append(check_layer_name(r[i_name].strip(), f"{path}: layer row {k}, column {head[i_name]!r}"))
         try:
             ts.append(float(r[i_t]))
             fr.append([float(r[i]) for i in cls_cols])
         except ValueError:
             raise ValueError(
-                f"{path}: layer row {k} ({r[i_name].strip()}): non-numeric thickness or fraction"
+                f"{path}: layer row {k} ({names[-1]}): non-numeric thickness or fraction"
             ) from None
-    return layered_bed(
-        names, ts, fr, edges_mm=edges, diameters_mm=diam, density=density or DEFAULT_DENSITY, source=str(path)
+    return _bed_of_file(
+        path, names, ts, fr, edges_mm=edges, diameters_mm=diam, density=density or DEFAULT_DENSITY
     )
 
 
+def _bed_of_file(path: Path, *args, **kwargs) -> LayeredBed:
+    """:func:`layered_bed` of what ``path`` holds; its errors name the file."""
+    try:
+        return layered_bed(*args, **kwargs, source=str(path))
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+
+
 def _read_toml(path: Path, density: float | None) -> LayeredBed:
-    with open(path, "rb") as fh:
-        try:
-            raw = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path}: not valid TOML ({e})") from None
+    try:  # utf-8-sig: a UTF-8 BOM is not part of the TOML
+        raw = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path}: not valid TOML ({e})") from None
     try:
         spec = _LayersFile.model_validate(raw)
     except ValidationError as e:
@@ -257,14 +297,14 @@ def _read_toml(path: Path, density: float | None) -> LayeredBed:
         )
         raise ValueError(f"{path}: {msgs}") from None
     dens = density or spec.density_kg_m3 or DEFAULT_DENSITY
-    return layered_bed(
+    return _bed_of_file(
+        path,
         [la.name for la in spec.layers],
         [la.thickness_m for la in spec.layers],
         [la.fractions for la in spec.layers],
         edges_mm=spec.class_edges_mm,
         diameters_mm=spec.representative_diameters_mm,
         density=dens,
-        source=str(path),
     )
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from ...learn.evaluator import fold_network
 from ...learn.features import DEFAULT_FRICTION, FACTORS, FEATURE_SETS, PSI_FRACTION_FEATURES
 from ...learn.portable import IN_PACKING, PortableModel, load_model, model_scope
 from ...learn.schema import IDENTIFIER
+from ..safe_text import comment_text  # its one home, re-exported here
 
 __all__ = [
     "NEGATIVE_TOLERANCE",
@@ -52,21 +52,6 @@ ERROR_CODES: tuple[tuple[str, int, str], ...] = (
     ("GRAVELBED_ERR_NEGATIVE", -3, "a fraction below -1e-12"),
     ("GRAVELBED_ERR_SUM", -4, "fractions do not sum to 1 within the tolerance"),
 )
-
-
-# what a string from the model file (or a file name) may keep when it is printed into a comment of the
-# generated source: letters and digits of any script and a few ASCII signs; no '*' (C's "*/" ends a
-# comment), no backslash (line splicing), no quote, no '?' (trigraphs), no line break or other control
-# character (a newline ends a Fortran comment)
-_COMMENT_UNSAFE = re.compile(r"[^\w .,:;+=()\[\]<>@#%~^&|{}$-]")
-_MAX_COMMENT = 120
-
-
-def comment_text(value: object) -> str:
-    """``value`` as text that cannot leave a C or Fortran comment: every character outside the safe set
-    becomes '_', and the text is cut at 120 characters."""
-    text = _COMMENT_UNSAFE.sub("_", str(value))
-    return text if len(text) <= _MAX_COMMENT else text[: _MAX_COMMENT - 3] + "..."
 
 
 def _check_identifiers(names: list[str], field: str) -> None:

@@ -1,6 +1,7 @@
 """What every model-input writer shares: the :class:`Writer` record of the registry, the header every
 generated file starts with, ASCII-only text (the models read their input with Fortran) and number and
-list formatting."""
+list formatting. A layer name is printed only through :func:`~gravelbed.coupling.safe_text.layer_text`
+(the writers import it from here), each header line through :func:`~gravelbed.coupling.safe_text.one_line`."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 from ..._version import __version__
 from ..layers import LayeredBed, LayerPorosity
+from ..safe_text import layer_text, one_line
 
 #: the text of each file a writer produces, by role: ``main`` is the file asked for, the others go beside it
 ModelFiles = dict[str, str]
@@ -35,6 +37,9 @@ class Writer:
 
 
 def header_lines(bed: LayeredBed, por: LayerPorosity, model_text: str) -> list[str]:
+    """The header every generated file starts with (the writer adds its comment sign): where the input
+    and the porosity come from and the layers; every line one line (:func:`one_line`), every layer name
+    through :func:`layer_text`."""
     out = [
         f"written by gravelbed {__version__} (gravelbed model-input)",
         f"input: {bed.source}",
@@ -43,7 +48,7 @@ def header_lines(bed: LayeredBed, por: LayerPorosity, model_text: str) -> list[s
         "layers (top first): name, thickness m, porosity",
     ]
     out += [
-        f"  {lay.name}: {lay.thickness_m:.6g} m, n = {n:.4f}" + (f" ({flag})" if flag else "")
+        f"  {layer_text(lay.name)}: {lay.thickness_m:.6g} m, n = {n:.4f}" + (f" ({flag})" if flag else "")
         for lay, n, flag in zip(bed.layers, por.values, por.flags, strict=True)
     ]
     if por.domain:
@@ -52,8 +57,8 @@ def header_lines(bed: LayeredBed, por: LayerPorosity, model_text: str) -> list[s
         ivs_all = por.intervals or (None,) * len(por.domain)
         for lay, iv, dom in zip(bed.layers, ivs_all, por.domain, strict=True):
             ivs = f"{iv[0]:.4f}-{iv[1]:.4f}" if iv is not None else "no interval"
-            out.append(f"  {lay.name}: {ivs}; {dom}")
-    return out
+            out.append(f"  {layer_text(lay.name)}: {ivs}; {dom}")
+    return [one_line(h) for h in out]
 
 
 _ASCII = {

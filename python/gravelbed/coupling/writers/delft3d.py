@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from ..._version import __version__
 from ..layers import LayeredBed, LayerPorosity
-from ._common import ModelFiles, Writer, fmt, header_lines, real
+from ._common import ModelFiles, Writer, fmt, header_lines, layer_text, real
 
 
 def _delft3d_names(bed: LayeredBed) -> list[str]:
@@ -49,7 +49,7 @@ def files(bed: LayeredBed, por: LayerPorosity, names: dict[str, str]) -> ModelFi
         "the top layer's porosity. The CDryB each layer would need:",
     ]
     head += [
-        f"  {lay.name}: CDryB = {bed.density * (1 - n):.2f} kg/m3"
+        f"  {layer_text(lay.name)}: CDryB = {bed.density * (1 - n):.2f} kg/m3"
         for lay, n in zip(bed.layers, por.values, strict=True)
     ]
     head += [
@@ -109,7 +109,7 @@ def files(bed: LayeredBed, por: LayerPorosity, names: dict[str, str]) -> ModelFi
     for lay in bed.layers:
         ini += [
             "[Layer]",
-            f"# {lay.name}",
+            f"# {layer_text(lay.name)}",
             "   Type             = mass fraction",
             f"   Thick            = {fmt(lay.thickness_m)}",
         ]

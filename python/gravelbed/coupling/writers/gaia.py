@@ -10,7 +10,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..layers import LayeredBed, LayerPorosity
-from ._common import ModelFiles, Writer, header_lines, real, wrap_list
+from ._common import ModelFiles, Writer, header_lines, layer_text, real, wrap_list
 
 
 def files(
@@ -120,7 +120,7 @@ def _gaia_user_bed_init(bed: LayeredBed, head: list[str]) -> str:
         "      DO IPOIN=1,NPOIN",
     ]
     for k, lay in enumerate(bed.layers, start=1):
-        lines.append(f"!       stratum {k}: {lay.name}")
+        lines.append(f"!       stratum {k}: {layer_text(lay.name)}")
         lines.append(f"        ESTRATUM({k},IPOIN) = {_fortran_double(lay.thickness_m)}")
         for i, f in enumerate(_sum_to_one(lay.sample.fractions), start=1):
             lines.append(f"        RATIO_INIT({i},{k},IPOIN) = {_fortran_double(f)}")

@@ -10,7 +10,7 @@ import numpy as np
 
 from ...grains.sample import GrainSizeSample
 from ..layers import LayeredBed, LayerPorosity
-from ._common import ModelFiles, Writer, fmt, header_lines
+from ._common import ModelFiles, Writer, fmt, header_lines, layer_text
 
 # HEC-RAS's 20 default grain classes (AGU scale, D = 2^psi, 0.002-2048 mm; the 1D manual's "Define grain
 # classes" and the 2D manual's "User Defined Grain Classes"). Names: the 2D technical reference's Table 2-1
@@ -90,14 +90,15 @@ def files(bed: LayeredBed, por: LayerPorosity, names: dict[str, str]) -> ModelFi
         ),
     ]
     head += [
-        f"  {lay.name}: dry bulk density (BD) = {bed.density * (1 - n):.2f} kg/m3 "
+        f"  {layer_text(lay.name)}: dry bulk density (BD) = {bed.density * (1 - n):.2f} kg/m3 "
         f"(SG = {bed.density / 1000:.4g})"
         for lay, n in zip(bed.layers, por.values, strict=True)
     ]
     lines = [f"# {h}" for h in head]
     cols = ["class", "name", "d_lower_mm", "d_upper_mm", "d_mean_mm"]
     for lay in bed.layers:
-        cols += [f"{lay.name}_percent", f"{lay.name}_percent_finer", f"{lay.name}_porosity"]
+        name = layer_text(lay.name)
+        cols += [f"{name}_percent", f"{name}_percent_finer", f"{name}_porosity"]
     lines.append(",".join(cols))
     cum = [np.cumsum(f) for f, _ in fr]
     for i, name in enumerate(HECRAS_CLASS_NAMES):
