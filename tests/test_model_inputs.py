@@ -9,6 +9,7 @@ import math
 import re
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -759,3 +760,17 @@ def test_errors_of_a_layers_file_name_the_file(tmp_path):
     r = CliRunner().invoke(app, ["model-input", str(nan), "--model", "gaia", "-o", str(tmp_path / "g.cas")])
     assert r.exit_code == 2 and str(nan) in r.output and "thickness_m = nan" in r.output
     assert not (tmp_path / "g.cas").exists()
+
+
+_EXAMPLE_LAYERS = Path(__file__).resolve().parents[1] / "examples" / "layers" / "three_layer_bed.csv"
+
+
+@pytest.mark.parametrize("name", ["we'ird.cas", 'a"b.cas', "two\nlines.cas", "bang!.cas", "sp ace.cas"])
+def test_an_output_name_that_the_main_file_would_quote_is_refused(tmp_path, name):
+    # GAIA's main file names the Fortran file (FORTRAN FILE = '<name>_user_bed_init.f'), Delft3D's the
+    # composition file: a quote or newline in the output name would break out of those values
+    out = tmp_path / name
+    r = CliRunner().invoke(app, ["model-input", str(_EXAMPLE_LAYERS), "--model", "gaia", "-o", str(out)])
+    err = r.stderr.strip()
+    assert r.exit_code == 2 and "is not allowed here" in err and len(err.splitlines()) == 1, err
+    assert list(tmp_path.iterdir()) == []

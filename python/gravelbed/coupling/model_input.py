@@ -5,6 +5,7 @@ writer registry :data:`gravelbed.coupling.writers.WRITERS`."""
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 
 from ..io.atomic import atomic_write_text
@@ -13,6 +14,10 @@ from .writers import MODELS, WRITERS, ModelFiles
 from .writers._common import ascii_text
 
 __all__ = ["model_input_files", "write_model_input"]
+
+
+#: what the output's file name (without folder) may be: it is written into the main file (see below)
+_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,120}")
 
 
 def model_input_files(
@@ -26,6 +31,13 @@ def model_input_files(
     of different composition ``user_bed_init``, for ``delft3d`` ``inicomp`` and ``sed``).
     ``active_layer_m``: GAIA's ACTIVE LAYER THICKNESS (default: the top layer's thickness)."""
     _check_options(model, active_layer_m=active_layer_m)
+    # the sibling files' names go into the main file as values (GAIA's FORTRAN FILE = '...', Delft3D's
+    # IniComp = ...): a quote, a newline or a comment sign in the output name would break out of them
+    if not _FILE_NAME.fullmatch(main_name):
+        raise ValueError(
+            f"output: file name {main_name!r} is not allowed here: the model's files name each other, so "
+            "use letters, digits, '_', '-' and '.' only"
+        )
     if model not in MODELS:
         raise ValueError(f"model = {model!r}: must be one of {', '.join(MODELS)}")
     if len(por.values) != len(bed.layers):
