@@ -67,7 +67,18 @@ def _cases(tmp_path):
     not_parquet.write_bytes(b"PAR1 broken")
     nan_model = _model(tmp_path, "nan_model.json", target={"mean": float("nan"), "scale": 0.05})
     snap = _snapshot(tmp_path)
+    a_file = tmp_path / "afile"
+    a_file.write_text("a file of the user's, not a folder")
+    garbled = tmp_path / "garbled.csv"
+    garbled.write_bytes(bytes(range(128, 256)) * 20)
+    no_location = tmp_path / "no_location.csv"
+    no_location.write_text("a,porosity\n1,0.3\n")
+    scenario = ROOT / "examples" / "pour_uniform_small.toml"
     return [
+        (["pack", str(scenario), "-o", str(a_file)], "afile: is a file, where a folder is needed"),
+        (["pack", str(scenario), "-o", str(a_file / "sub")], "afile: is a file"),
+        (["plot", "profile", str(garbled), "-o", str(tmp_path / "g.png")], "garbled.csv: not a readable"),
+        (["plot", "profile", str(no_location), "-o", str(tmp_path / "g.png")], "column 'location'"),
         (["pack", str(tmp_path / "missing.toml"), "-o", str(tmp_path / "o")], "missing.toml"),
         (["pack", str(bad_toml), "-o", str(tmp_path / "o")], "container.size[2]"),
         (["info", str(not_h5)], "notes.h5"),

@@ -45,7 +45,14 @@ def fail(msg: str) -> NoReturn:
 
 
 def fail_with(e: BaseException) -> NoReturn:
-    """:func:`fail` with the text of an exception (printed as it is, no markup)."""
+    """:func:`fail` with the text of an exception (printed as it is, no markup). A folder that cannot be
+    made because a file holds its name (``-o afile`` for an output folder) says so: the bare
+    ``[Errno 17] File exists`` did not."""
+    name = getattr(e, "filename", None)
+    if isinstance(e, FileExistsError | NotADirectoryError) and name:
+        blocker = next((p for p in (Path(name), *Path(name).parents) if p.is_file()), None)
+        if blocker is not None:
+            fail(escape(f"{blocker}: is a file, where a folder is needed (an output folder, -o {name})"))
     fail(escape(str(e) or type(e).__name__))
 
 

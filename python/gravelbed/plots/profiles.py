@@ -327,4 +327,12 @@ def read_table(path: Path) -> pd.DataFrame:
         raise ValueError(f"profile: {path} does not exist")
     if path.suffix.lower() not in (".parquet", ".csv"):
         raise ValueError(f"profile: {path.name!r} must be a .parquet or .csv profile/dataset")
-    return read_profile(path)
+    try:
+        df = read_profile(path)
+    except (UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as e:
+        # a binary or garbled file renamed .csv: the codec's message alone did not say which file
+        raise ValueError(f"profile: {path}: not a readable table ({type(e).__name__}: {e})") from None
+    for c in ("location", "porosity"):  # a table without them drew an empty figure, or a bare KeyError
+        if c not in df.columns:
+            raise ValueError(f"profile: {path}: column {c!r} is missing (profiles and datasets have it)")
+    return df
