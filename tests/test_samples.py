@@ -171,6 +171,22 @@ def test_missing_and_unknown_files(tmp_path):
         read_samples(p)
 
 
+def test_a_folder_is_named_as_a_folder(tmp_path):
+    with pytest.raises(OSError, match="is a folder, not a sample file"):
+        read_samples(tmp_path)
+
+
+@pytest.mark.parametrize("encoding", ["utf-16", "utf-16-be"])
+def test_utf16_csv_with_its_byte_order_mark_reads_as_the_utf8_one(tmp_path, encoding):
+    # Excel's "Unicode text" export; utf-16-be has no mark of its own, so it is written with one
+    text = "aperture_mm,retained_g\n4,0\n2,12.5\n1,25\n0.5,12.5\npan,0\n"
+    p8, p16 = tmp_path / "a8.csv", tmp_path / "a16.csv"
+    p8.write_text(text, encoding="utf-8")
+    p16.write_bytes(("\ufeff" + text).encode(encoding))
+    (a,), (b,) = read_samples(p8), read_samples(p16)
+    assert np.array_equal(a.edges_mm, b.edges_mm) and np.array_equal(a.fractions, b.fractions)
+
+
 def test_semicolon_csv_with_decimal_commas(tmp_path):
     p = tmp_path / "eu.csv"
     p.write_text("aperture_mm;retained_g\n4;0\n2;12,5\n1;25\n0,5;12,5\npan;0\n", encoding="utf-8")

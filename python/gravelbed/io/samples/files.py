@@ -74,6 +74,11 @@ def _raw_csv(p: Path) -> list[list[object]]:
         raise ValueError(
             f"{p}: this is a zip archive (an XLSX workbook?), not a CSV text file: rename it .xlsx"
         )
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):  # UTF-16 with its byte-order mark (Excel's "Unicode text")
+        try:
+            raw = raw.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError:
+            raise ValueError(f"{p}: starts as UTF-16 text but does not decode as UTF-16") from None
     if b"\x00" in raw[:4096]:
         raise ValueError(f"{p}: this is a binary file, not a CSV text file")
     text = _decode(p, raw)
@@ -152,6 +157,8 @@ def _raw_xlsx(p: Path, sheet) -> list[list[object]]:
 
 def _raw_rows(path, sheet) -> list[list[object]]:
     p = Path(path)
+    if p.is_dir():
+        raise OSError(f"{p}: is a folder, not a sample file (give the files, or a glob such as {p}/*.csv)")
     if not p.is_file():
         raise OSError(f"{p}: no such file")
     suf = p.suffix.lower()
