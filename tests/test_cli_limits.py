@@ -102,3 +102,13 @@ def test_a_given_surface_above_the_container_is_refused(tmp_path):
     assert not out.exists()
     r = runner.invoke(app, ["sections", str(snap), "-o", str(out), "--surface", "0.3"])
     assert r.exit_code == 0, r.output
+
+
+def test_an_output_suffix_that_does_not_match_the_format_is_refused(tmp_path):
+    from gravelbed.io.tables import write_profile
+
+    with pytest.raises(ValueError, match=r"must end in \.parquet or \.csv"):
+        write_profile(pd.DataFrame({"location": [0.0], "porosity": [0.4]}), tmp_path / "s.txt")
+    r = runner.invoke(app, ["export", "--format", "fortran", "-o", str(tmp_path / "x.c")])
+    assert r.exit_code == 2 and "must end in one of .f90" in r.stderr, r.output
+    assert list(tmp_path.iterdir()) == []

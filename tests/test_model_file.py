@@ -133,6 +133,7 @@ TAMPERED = [
         "scale.intercept",
     ),  # fmt: skip
     (("format_version",), "1", "format_version"),
+    (("kind",), "evil", "kind"),
     (("input_schema",), [], "input_schema"),
 ]
 

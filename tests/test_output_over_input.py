@@ -45,13 +45,17 @@ def _cases(tmp_path: Path):
     snap = _snapshot(tmp_path / "snap.h5")
     linked = tmp_path / "linked.h5"
     os.link(snap, linked)
+    parquet_link = tmp_path / "snap_link.parquet"
+    os.link(snap, parquet_link)
     symlinked = tmp_path / "symlinked.c"
     symlinked.symlink_to(model)
+    f90_link = tmp_path / "model_link.f90"
+    os.link(model, f90_link)
     return [
         (["porosity", str(sample), "-o", str(sample)], sample),
-        (["sections", str(snap), "-o", str(snap)], snap),
+        (["sections", str(snap), "-o", str(parquet_link)], snap),
         (["export", str(snap), "--format", "vtk", "-o", str(linked)], snap),
-        (["export", "--model", str(model), "--format", "fortran", "-o", str(model)], model),
+        (["export", "--model", str(model), "--format", "fortran", "-o", str(f90_link)], model),
         (["export", str(model), "--format", "c", "-o", str(symlinked)], model),
         (["model-input", str(layers), "--model", "gaia", "-o", str(layers)], layers),
     ]

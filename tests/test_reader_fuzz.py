@@ -136,7 +136,8 @@ _FIELDS = ["id", "type", "position", "velocity", "angular_velocity", "radius", "
 @FUZZ
 @given(
     where=st.sampled_from(
-        ["attr:provenance", "attr:time", "attr:format", "cont:kind", "cont:lo", "cont:hi", "cont:radius"]
+        ["attr:provenance", "attr:time", "attr:format", "attr:format_version"]
+        + ["cont:kind", "cont:lo", "cont:hi", "cont:radius", "cont:open_top"]
         + [f"data:{f}" for f in _FIELDS]
     ),
     value=_WRONG,
@@ -154,3 +155,23 @@ def test_tampered_snapshot_fields_raise_only_snapshot_error(tmp_path, where, val
             del f["particles"][name]
             f["particles"].create_dataset(name, data=value)
     _outcome(Snapshot.load, p)
+
+
+@pytest.mark.parametrize(
+    "where,value,words",
+    [
+        ("attr:format_version", 99, "format_version = 99"),
+        ("attr:format_version", "1", "format_version = '1'"),
+        ("cont:open_top", "maybe", "container.open_top = 'maybe'"),
+        ("cont:open_top", 2, "container.open_top = 2"),
+    ],
+)
+def test_a_newer_format_or_a_non_boolean_flag_is_refused(tmp_path, where, value, words):
+    # both loaded before: a newer file was read as if it were this format, 'maybe' as True
+    p = tmp_path / "t.h5"
+    _snap(10).save(p)
+    kind, name = where.split(":")
+    with h5py.File(p, "a") as f:
+        (f.attrs if kind == "attr" else f["container"].attrs)[name] = value
+    with pytest.raises(SnapshotError, match=words):
+        Snapshot.load(p)

@@ -80,6 +80,14 @@ def _t3(v):
     return None if v is None else tuple(float(x) for x in v)
 
 
+def _flag(v, name: str) -> bool:
+    """A true/false attribute as HDF5 holds it (a bool, or the integers 0 and 1): anything else, e.g. the
+    text 'maybe' (which ``bool`` reads as True), is a SnapshotError naming the attribute."""
+    if isinstance(v, bool | np.bool_) or (isinstance(v, int | np.integer) and v in (0, 1)):
+        return bool(v)
+    raise SnapshotError(f"container.{name} = {v!r}: must be true or false")
+
+
 @dataclass(frozen=True)
 class Container:
     """Geometry of the container, mirroring the Rust ``Container``: ``kind`` is "box" or "cylinder"."""
@@ -222,7 +230,7 @@ class Container:
                 kind="box",
                 lo=d["lo"],
                 hi=d["hi"],
-                open_top=bool(d.get("open_top", True)),
+                open_top=_flag(d.get("open_top", True), "open_top"),
                 periodic=per if isinstance(per, str) else tuple(per),
             )
         if kind == "cylinder":
@@ -232,7 +240,7 @@ class Container:
                 radius=d["radius"],
                 z_lo=d["z_lo"],
                 z_hi=d["z_hi"],
-                open_top=bool(d.get("open_top", True)),
+                open_top=_flag(d.get("open_top", True), "open_top"),
             )
         raise SnapshotError(f"container kind = {kind!r}: must be 'box' or 'cylinder'")
 
@@ -381,6 +389,12 @@ class Snapshot:
                 if f.attrs.get("format") != FORMAT:
                     raise SnapshotError(
                         f"{path}: an HDF5 file but not a gravelbed snapshot (no format attribute)"
+                    )
+                ver = _unnp(f.attrs.get("format_version", FORMAT_VERSION))
+                if isinstance(ver, bool) or not isinstance(ver, int) or not 1 <= ver <= FORMAT_VERSION:
+                    raise SnapshotError(
+                        f"{path}: format_version = {ver!r}: this gravelbed reads snapshot format 1 to "
+                        f"{FORMAT_VERSION} (a newer file needs a newer gravelbed)"
                     )
                 if "particles" not in f:
                     raise SnapshotError(f"{path}: missing group /particles")

@@ -79,6 +79,8 @@ def write_profile(df: pd.DataFrame, path, csv: bool | None = None) -> list[Path]
     path writes both. Returns the paths written.
     """
     path = Path(path)
+    if path.suffix.lower() not in (".parquet", ".csv"):  # s.txt got Parquet bytes under a text name
+        raise ValueError(f"output: {path} must end in .parquet or .csv (the format follows the suffix)")
     meta = df.attrs.get("gravelbed", {})
     written = []
     if path.suffix.lower() == ".csv":

@@ -20,7 +20,7 @@ allows.
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -105,6 +105,9 @@ class _Domain(_Strict):
 class _ModelDoc(_Strict):
     format: str
     format_version: int
+    # per-plane (the paper's FNN; the default of files that name none) or sample-level (surrogate v2): an
+    # unknown kind was read as per-plane
+    kind: Literal["plane", "sample"] = "plane"
     input_schema: _InputSchema
     scaler: _Scaler
     target: _Target

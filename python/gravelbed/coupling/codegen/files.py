@@ -9,11 +9,20 @@ from ...io.atomic import atomic_write_many, atomic_write_text
 from .c import c_sources
 from .fortran import fortran_source
 
-__all__ = ["write_fortran", "write_c"]
+__all__ = ["FORTRAN_SUFFIXES", "write_fortran", "write_c"]
+
+#: suffixes of free-form Fortran source (the generated module is free-form Fortran 2008)
+FORTRAN_SUFFIXES = (".f90", ".f95", ".f03", ".f08")
 
 
 def write_fortran(model, output, default_location: float | None = None) -> Path:
-    """Write the Fortran module to ``output`` (atomically); returns the path."""
+    """Write the Fortran module to ``output`` (atomically; a free-form Fortran suffix: .f90, .f95, .f03,
+    .f08, in either case); returns the path."""
+    out = Path(output)
+    if out.suffix.lower() not in FORTRAN_SUFFIXES:  # x.c got a Fortran module, which a C build then broke on
+        raise ValueError(
+            f"output: {str(out)!r} must end in one of {', '.join(FORTRAN_SUFFIXES)} (free-form Fortran)"
+        )
     text = fortran_source(model, default_location)
     atomic_write_text(output, text)
     return Path(output)
