@@ -521,7 +521,8 @@ class GrainSizeSample:
         p, d = p[order], d[order]
         if np.any(d <= 0) or np.any(np.diff(d) <= 0):
             raise ValueError(
-                f"percentiles: D_p must be > 0 and increase with p, got {dict(zip(p, d, strict=True))}"
+                "percentiles: D_p must be > 0 and increase with p, got "
+                + ", ".join(f"D{pk:g}={dk:g}" for pk, dk in zip(p.tolist(), d.tolist(), strict=True))
             )
         if method == "interpolate":
             s = cls.from_percent_finer(d, p, name, lower_mm, upper_mm)
