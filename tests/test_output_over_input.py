@@ -106,3 +106,48 @@ def test_a_glob_protects_the_files_it_matches(tmp_path):
     a.write_text("x")
     with protect_inputs([tmp_path / "s*.csv"]), pytest.raises(ValueError, match="is an input"):
         atomic_write_text(a, "y")
+
+
+def test_every_output_is_checked_before_the_first_is_written(tmp_path):
+    # porosity wrote -o and only then refused --json naming the input; infiltration-profile wrote --csv and
+    # only then refused --plot's suffix
+    sample = tmp_path / "sample.csv"
+    shutil.copy(ROOT / "examples" / "samples" / "sieve_example.csv", sample)
+    mine = tmp_path / "mine.csv"
+    mine.write_text("the user's own table\n")
+    r = runner.invoke(app, ["porosity", str(sample), "-o", str(mine), "--json", str(sample)])
+    assert r.exit_code == 2 and "is an input of this command" in r.stderr, r.output
+    snap = _snapshot(tmp_path / "snap.h5")
+    r = runner.invoke(
+        app, ["infiltration-profile", str(snap), "--plot", str(tmp_path / "f.txt"), "--csv", str(mine)]
+    )
+    assert r.exit_code == 2 and "--plot" in r.stderr and ".png" in r.stderr, r.output
+    assert mine.read_text() == "the user's own table\n"
+
+
+def test_demo_does_not_replace_a_users_scenario_in_its_folder(tmp_path):
+    out = tmp_path / "demo"
+    out.mkdir()
+    (out / "scenario.toml").write_text("# my own scenario\n")
+    r = runner.invoke(app, ["demo", "-o", str(out), "--grains", "50", "-q", "--threads", "1"])
+    assert r.exit_code == 2 and "is not a demo scenario" in r.stderr, r.output
+    assert (out / "scenario.toml").read_text() == "# my own scenario\n"
+    assert sorted(p.name for p in out.iterdir()) == ["scenario.toml"]
+
+
+def test_ctrl_c_names_resume_only_where_a_command_can_resume(capsys):
+    import typer
+
+    from gravelbed.cli._app import guard
+
+    def interrupt():
+        raise KeyboardInterrupt
+
+    with pytest.raises(typer.Exit) as e:
+        guard(interrupt)  # report, validate, porosity ...: nothing to resume
+    assert e.value.exit_code == 2
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "nothing was replaced" in err and "--resume" not in err
+    with pytest.raises(typer.Exit):
+        guard(interrupt, interrupted="interrupted (resume with --resume from the last checkpoint)")
+    assert "--resume" in capsys.readouterr().err

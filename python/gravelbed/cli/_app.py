@@ -75,8 +75,10 @@ def guard(
     *,
     also: tuple[type[BaseException], ...] = (),
     inputs: Iterable[Path | str | None] = (),
+    interrupted: str = "interrupted: nothing was replaced (each output is written only when it is complete)",
 ) -> T:
-    """Run ``fn()``; turn the user's errors (and those in ``also``) into one red line and exit status 2.
+    """Run ``fn()``; turn the user's errors (and those in ``also``) into one red line and exit status 2,
+    and Ctrl-C into ``error: interrupted`` (the command's own hint: how to resume, where that is possible).
     While it runs the files ``inputs`` cannot be written (gravelbed.io.atomic.protect_inputs): an output
     named like an input is refused instead of replacing it."""
     from ..io.atomic import protect_inputs
@@ -87,7 +89,7 @@ def guard(
     except typer.Exit:
         raise
     except KeyboardInterrupt:
-        fail("interrupted (resume with --resume from the last checkpoint)")
+        fail(interrupted)
     except _USER_ERRORS + also as e:
         fail_with(e)
 

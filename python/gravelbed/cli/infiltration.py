@@ -10,6 +10,7 @@ from rich.table import Table
 
 from ._app import app, guard
 from ._app import out_console as console
+from ._options import MAX_PLANES
 
 
 @app.command("regime")
@@ -67,7 +68,9 @@ def regime_cmd(
 @app.command("infiltration-profile")
 def profile_cmd(
     snapshots: Annotated[list[Path], typer.Argument(help="snapshot(s) .h5 of infiltrated beds")],
-    slabs: Annotated[int, typer.Option("--slabs", min=2, help="slabs from the floor to the surface")] = 20,
+    slabs: Annotated[
+        int, typer.Option("--slabs", min=2, max=MAX_PLANES, help="slabs from the floor to the surface")
+    ] = 20,
     fines_mm: Annotated[float, typer.Option("--fines-mm", help="fines are finer than this (mm)")] = 2.0,
     plot: Annotated[Path | None, typer.Option("--plot", help="figure of all profiles (.png/.pdf)")] = None,
     csv: Annotated[Path | None, typer.Option("--csv", help="profile table(s) to write (.csv)")] = None,
@@ -78,10 +81,18 @@ def profile_cmd(
         import pandas as pd
 
         from ..analysis.infiltration import InfiltrationProfile, analyse_snapshot
-        from ..io.atomic import atomic_write_text
+        from ..io.atomic import atomic_write_text, refuse_inputs
         from ..plots.paper import infiltration_profiles_figure
         from ..snapshot import Snapshot
 
+        # every output checked before the profiles are computed and before the first is written
+        if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+            raise ValueError(f"--plot: {str(plot)!r} must end in .png, .pdf or .svg")
+        if csv is not None and csv.suffix.lower() != ".csv":
+            raise ValueError(f"--csv: {str(csv)!r} must end in .csv")
+        if plot is not None and csv is not None and plot.resolve() == csv.resolve():
+            raise ValueError(f"--plot and --csv name the same file {plot}")
+        refuse_inputs([plot, csv])
         results: dict[str, InfiltrationProfile] = {}
         for path in snapshots:
             res = analyse_snapshot(Snapshot.load(path), slabs=slabs, fines_mm=fines_mm)

@@ -77,7 +77,7 @@ def pack(
             if not line.startswith("reached"):
                 err_console.print(f"[yellow]warning:[/] {line}", highlight=False)
 
-    guard(go, inputs=[scenario])
+    guard(go, inputs=[scenario], interrupted="interrupted (resume with --resume from the last checkpoint)")
 
 
 def porosity_with_margins(snap) -> tuple[float | None, str, str]:

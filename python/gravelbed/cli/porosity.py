@@ -206,12 +206,14 @@ def porosity_cmd(
 
     def go():
         from ..grains.predictors import FRINGS_P_READINGS_MM
+        from ..io.atomic import refuse_inputs
         from ..io.samples import expand_paths
         from ..workflows.sample_porosity import check_output, read_and_predict, write_results
 
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
         check_output(output)
+        refuse_inputs([output, json_out if json_out is not None else output.with_suffix(".json"), statistics])
         mod = model_argument(model, no_model)
         if statistics is not None and statistics.suffix.lower() != ".csv":
             raise ValueError(f"{statistics}: --statistics writes a CSV file (.csv)")

@@ -37,6 +37,7 @@ __all__ = [
     "atomic_write_many",
     "atomic_write_text",
     "protect_inputs",
+    "refuse_inputs",
     "stale_temporaries",
     "write_error",
 ]
@@ -80,6 +81,14 @@ def protect_inputs(paths: Iterable[str | os.PathLike | None]) -> Iterator[None]:
         yield
     finally:
         _PROTECTED.reset(token)
+
+
+def refuse_inputs(outputs: Iterable[str | os.PathLike | None]) -> None:
+    """The check of :func:`protect_inputs` for every output of a command at once, before any is written (a
+    command with several outputs wrote the first one and then refused the second)."""
+    for o in outputs:
+        if o is not None:
+            _refuse_input(Path(o))
 
 
 def _refuse_input(target: Path) -> None:

@@ -186,7 +186,14 @@ def run_demo(
     scn = Scenario.from_toml_string(text, source="demo")
     if threads is not None:
         scn = scn.model_copy(update={"simulation": scn.simulation.model_copy(update={"threads": threads})})
-    atomic_write_text(out / "scenario.toml", text)
+    target = out / "scenario.toml"
+    if target.exists() and not _is_demo_scenario(target):
+        # a user's own scenario in the folder: the run below refuses foreign checkpoints and snapshots, but
+        # this file was replaced before it got there
+        raise ValueError(
+            f"{target}: exists and is not a demo scenario; refusing to overwrite it (give -o another folder)"
+        )
+    atomic_write_text(target, text)
     log(
         f"gravelbed demo: pouring {scn.stages[0].count} log-normal gravel grains into water "
         f"(dt = {scn.time_step():.3g} s) …"
@@ -209,3 +216,14 @@ def run_demo(
         f"and top)\nwrote {', '.join(str(f) for f in written)}"
     )
     return snap, phi
+
+
+def _is_demo_scenario(path: Path) -> bool:
+    """Whether ``path`` holds a scenario the demo wrote (its text, with any grain count)."""
+    import re
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    return re.sub(r"count = \d+", "count = 2500", text, count=1) == DEMO_SCENARIO
