@@ -112,3 +112,20 @@ def test_an_output_suffix_that_does_not_match_the_format_is_refused(tmp_path):
     r = runner.invoke(app, ["export", "--format", "fortran", "-o", str(tmp_path / "x.c")])
     assert r.exit_code == 2 and "must end in one of .f90" in r.stderr, r.output
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("address", ["not a url", "tcp://<script>:99999", "tcp://host:0"])
+def test_a_bad_scheduler_address_is_refused_before_the_campaign_folder_is_written(tmp_path, address):
+    out = tmp_path / "c"
+    design = ROOT / "examples" / "campaign_tiny.toml"
+    r = runner.invoke(app, ["campaign", str(design), "-o", str(out), "--scheduler", address, "-q"])
+    err = r.stderr.strip()
+    assert r.exit_code == 2 and "tcp://HOST:PORT" in err and len(err.splitlines()) == 1, r.output
+    assert not out.exists()
+
+
+def test_validate_refuses_a_runs_folder_that_does_not_exist(tmp_path):
+    r = runner.invoke(
+        app, ["validate", "mcgeary", "-o", str(tmp_path / "v"), "--runs", str(tmp_path / "none")]
+    )
+    assert r.exit_code == 2 and "--runs" in r.stderr and "is not a folder" in r.stderr, r.output

@@ -53,6 +53,14 @@ def fail_with(e: BaseException) -> NoReturn:
         blocker = next((p for p in (Path(name), *Path(name).parents) if p.is_file()), None)
         if blocker is not None:
             fail(escape(f"{blocker}: is a file, where a folder is needed (an output folder, -o {name})"))
+    if type(e).__name__ == "ValidationError" and hasattr(e, "errors"):  # pydantic's multi-line report
+        errs = e.errors()
+        parts = [
+            f"{'.'.join(str(x) for x in er.get('loc', ())) or 'input'}: {er.get('msg', '')}"
+            for er in errs[:3]
+        ]
+        more = f" (and {len(errs) - 3} more)" if len(errs) > 3 else ""
+        fail(escape(f"{getattr(e, 'title', 'input')}: {'; '.join(parts)}{more}"))
     fail(escape(str(e) or type(e).__name__))
 
 

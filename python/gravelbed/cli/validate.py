@@ -22,7 +22,9 @@ def validate_cmd(
     examples: Annotated[
         Path | None, typer.Option("--examples", help="folder of the example scenarios (Cases 2-4)")
     ] = None,
-    mixtures: Annotated[int, typer.Option("--mixtures", min=2, help="McGeary: number of mixtures")] = 13,
+    mixtures: Annotated[
+        int, typer.Option("--mixtures", min=2, max=1000, help="McGeary: number of mixtures")
+    ] = 13,
     f_max: Annotated[float, typer.Option("--f-max", help="McGeary: largest fine fraction")] = 0.30,
     scale: Annotated[str, typer.Option("--scale", help="McGeary: small | paper")] = "small",
     friction: Annotated[float, typer.Option("--friction", help="McGeary: grain friction")] = 0.35,
@@ -63,6 +65,9 @@ def validate_cmd(
                 f"--protocol: {protocol!r} is not allowed (allowed: {', '.join(MCGEARY_PROTOCOLS)})"
             )
         pro = MCGEARY_PROTOCOLS[protocol]
+        for r in runs or ():
+            if not r.is_dir():
+                raise ValueError(f"--runs: {r} is not a folder")
         fr = mcgeary_fractions(mixtures, f_max)
         res = validate(
             case,

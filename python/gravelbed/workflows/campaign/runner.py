@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -221,6 +222,13 @@ def _meta(loaded: LoadedDesign) -> dict:
     }
 
 
+#: a dask scheduler address: tcp://HOST:PORT, HOST a name, an IPv4 address or [an IPv6 one]
+_SCHEDULER = re.compile(
+    r"tcp://(?:[A-Za-z0-9](?:[A-Za-z0-9.-]{0,252})|\[[0-9A-Fa-f:.]{2,45}\])"
+    r":(?:6553[0-5]|655[0-2]\d|65[0-4]\d\d|6[0-4]\d{3}|[1-5]\d{4}|[1-9]\d{0,3})"
+)
+
+
 def run_campaign(
     loaded: LoadedDesign,
     outdir: str | Path,
@@ -305,6 +313,9 @@ def run_campaign(
         raise ValueError(f"executor = {executor!r}: must be 'local', 'dask' or 'inline'")
     if jobs < 1:
         raise ValueError(f"jobs = {jobs}: must be ≥ 1")
+    if isinstance(scheduler, str) and not _SCHEDULER.fullmatch(scheduler):
+        # checked before the campaign folder is written (a bad address failed only after it)
+        raise ValueError(f"scheduler = {scheduler!r}: must be a dask address tcp://HOST:PORT (port 1-65535)")
     if order not in ("design", "cheapest"):
         raise ValueError(f"order = {order!r}: must be 'design' or 'cheapest'")
     if threads is None:
