@@ -107,7 +107,7 @@ def test_fused_predict_warnings_match_numpy(model, monkeypatch):
 def test_fused_predict_raises_the_separate_error(model, monkeypatch, problem):
     M = _queries(model, 3000, seed=3)[:5000]
     if problem == "nan":
-        M[4321, 20] = np.nan
+        M[4321, M.shape[1] - 3] = np.nan  # a late column (the shipped model has 18 or more inputs)
         M[10, 2] = -0.5  # a negative fraction earlier: the non-finite value is still reported first
     elif problem == "inf":
         M[2500, 0] = np.inf
