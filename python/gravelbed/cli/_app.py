@@ -53,7 +53,9 @@ def fail_with(e: BaseException) -> NoReturn:
         blocker = next((p for p in (Path(name), *Path(name).parents) if p.is_file()), None)
         if blocker is not None:
             fail(escape(f"{blocker}: is a file, where a folder is needed (an output folder, -o {name})"))
-    if type(e).__name__ == "ValidationError" and hasattr(e, "errors"):  # pydantic's multi-line report
+    from pydantic import ValidationError
+
+    if isinstance(e, ValidationError):  # pydantic's multi-line report
         errs = e.errors()
         parts = [
             f"{'.'.join(str(x) for x in er.get('loc', ())) or 'input'}: {er.get('msg', '')}"

@@ -83,10 +83,11 @@ def profile_cmd(
         from ..analysis.infiltration import InfiltrationProfile, analyse_snapshot
         from ..io.atomic import atomic_write_text, refuse_inputs
         from ..plots.paper import infiltration_profiles_figure
+        from ..plots.save import FIGURE_SUFFIXES
         from ..snapshot import Snapshot
 
         # every output checked before the profiles are computed and before the first is written
-        if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        if plot is not None and plot.suffix.lower() not in FIGURE_SUFFIXES:  # save_figure's own test, earlier
             raise ValueError(f"--plot: {str(plot)!r} must end in .png, .pdf or .svg")
         if csv is not None and csv.suffix.lower() != ".csv":
             raise ValueError(f"--csv: {str(csv)!r} must end in .csv")

@@ -213,7 +213,8 @@ def porosity_cmd(
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
         check_output(output)
-        refuse_inputs([output, json_out if json_out is not None else output.with_suffix(".json"), statistics])
+        jpath = json_out if json_out is not None else output.with_suffix(".json")
+        refuse_inputs([output, jpath, statistics])
         mod = model_argument(model, no_model)
         if statistics is not None and statistics.suffix.lower() != ".csv":
             raise ValueError(f"{statistics}: --statistics writes a CSV file (.csv)")
@@ -236,7 +237,6 @@ def porosity_cmd(
         )
         for n in notes:
             out_console.print(f"[yellow]note:[/yellow] {escape(n)}", highlight=False)
-        jpath = json_out if json_out is not None else output.with_suffix(".json")
         settings = {
             "samples_files": [str(f) for f in files],
             "layout": layout.value,

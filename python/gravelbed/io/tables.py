@@ -13,7 +13,10 @@ import pandas as pd
 
 from .atomic import atomic_write
 
-__all__ = ["write_parquet", "read_parquet", "write_profile", "read_profile"]
+__all__ = ["PROFILE_SUFFIXES", "write_parquet", "read_parquet", "write_profile", "read_profile"]
+
+#: the formats a profile table is written in and read from, by file suffix
+PROFILE_SUFFIXES = (".parquet", ".csv")
 
 
 def _jsonable(o):
@@ -79,7 +82,7 @@ def write_profile(df: pd.DataFrame, path, csv: bool | None = None) -> list[Path]
     path writes both. Returns the paths written.
     """
     path = Path(path)
-    if path.suffix.lower() not in (".parquet", ".csv"):  # s.txt got Parquet bytes under a text name
+    if path.suffix.lower() not in PROFILE_SUFFIXES:  # s.txt got Parquet bytes under a text name
         raise ValueError(f"output: {path} must end in .parquet or .csv (the format follows the suffix)")
     meta = df.attrs.get("gravelbed", {})
     written = []

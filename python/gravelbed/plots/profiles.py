@@ -321,11 +321,11 @@ def plot_campaign_skill(table: pd.DataFrame, held_out: dict, title: str | None =
 
 def read_table(path: Path) -> pd.DataFrame:
     """A profile or dataset table (.parquet or .csv) for the figures; ValueError naming the file if not."""
-    from ..io.tables import read_profile
+    from ..io.tables import PROFILE_SUFFIXES, read_profile
 
     if not path.exists():
         raise ValueError(f"profile: {path} does not exist")
-    if path.suffix.lower() not in (".parquet", ".csv"):
+    if path.suffix.lower() not in PROFILE_SUFFIXES:
         raise ValueError(f"profile: {path.name!r} must be a .parquet or .csv profile/dataset")
     try:
         df = read_profile(path)
