@@ -9,12 +9,11 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
+from _snapshots import five_grain_snapshot
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
-from gravelbed.snapshot import Container, Snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -37,20 +36,7 @@ def _model(tmp_path, name="model.json", **tamper) -> Path:
 
 
 def _snapshot(tmp_path) -> Path:
-    n = 5
-    s = Snapshot(
-        ids=np.arange(1, n + 1),
-        types=np.zeros(n),
-        positions=np.full((n, 3), 0.05) + np.arange(n)[:, None] * 0.01,
-        velocities=np.zeros((n, 3)),
-        angular_velocities=np.zeros((n, 3)),
-        radii=np.full(n, 0.004),
-        masses=np.full(n, 1e-4),
-        container=Container(kind="box", lo=(0, 0, 0), hi=(0.1, 0.1, 0.1)),
-    )
-    p = tmp_path / "s.h5"
-    s.save(p)
-    return p
+    return five_grain_snapshot(tmp_path / "s.h5")
 
 
 def _cases(tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _snapshots import five_grain_snapshot
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
@@ -81,20 +82,7 @@ def test_a_tampered_dataset_is_one_line_naming_file_and_column(tmp_path, tamper,
 
 
 def test_a_given_surface_above_the_container_is_refused(tmp_path):
-    from gravelbed.snapshot import Container, Snapshot
-
-    n = 5
-    snap = tmp_path / "s.h5"
-    Snapshot(
-        ids=np.arange(1, n + 1),
-        types=np.zeros(n),
-        positions=np.full((n, 3), 0.05) + np.arange(n)[:, None] * 0.01,
-        velocities=np.zeros((n, 3)),
-        angular_velocities=np.zeros((n, 3)),
-        radii=np.full(n, 0.004),
-        masses=np.full(n, 1e-4),
-        container=Container(kind="box", lo=(0, 0, 0), hi=(0.1, 0.1, 0.3)),
-    ).save(snap)
+    snap = five_grain_snapshot(tmp_path / "s.h5", hi=(0.1, 0.1, 0.3))
     out = tmp_path / "p.parquet"
     r = runner.invoke(app, ["sections", str(snap), "-o", str(out), "--surface", "100"])
     err = r.stderr.strip()

@@ -8,31 +8,15 @@ import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
+from _snapshots import five_grain_snapshot
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
 from gravelbed.io.atomic import atomic_write_many, atomic_write_text, protect_inputs
-from gravelbed.snapshot import Container, Snapshot
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
-
-
-def _snapshot(path: Path) -> Path:
-    n = 5
-    Snapshot(
-        ids=np.arange(1, n + 1),
-        types=np.zeros(n),
-        positions=np.full((n, 3), 0.05) + np.arange(n)[:, None] * 0.01,
-        velocities=np.zeros((n, 3)),
-        angular_velocities=np.zeros((n, 3)),
-        radii=np.full(n, 0.004),
-        masses=np.full(n, 1e-4),
-        container=Container(kind="box", lo=(0, 0, 0), hi=(0.1, 0.1, 0.1)),
-    ).save(path)
-    return path
 
 
 def _cases(tmp_path: Path):
@@ -42,7 +26,7 @@ def _cases(tmp_path: Path):
     shutil.copy(ROOT / "examples" / "layers" / "three_layer_bed.csv", layers)
     model = tmp_path / "model.json"
     shutil.copy(ROOT / "python" / "gravelbed" / "data" / "models" / "porosity-sample-v2.json", model)
-    snap = _snapshot(tmp_path / "snap.h5")
+    snap = five_grain_snapshot(tmp_path / "snap.h5")
     linked = tmp_path / "linked.h5"
     os.link(snap, linked)
     parquet_link = tmp_path / "snap_link.parquet"
@@ -117,7 +101,7 @@ def test_every_output_is_checked_before_the_first_is_written(tmp_path):
     mine.write_text("the user's own table\n")
     r = runner.invoke(app, ["porosity", str(sample), "-o", str(mine), "--json", str(sample)])
     assert r.exit_code == 2 and "is an input of this command" in r.stderr, r.output
-    snap = _snapshot(tmp_path / "snap.h5")
+    snap = five_grain_snapshot(tmp_path / "snap.h5")
     r = runner.invoke(
         app, ["infiltration-profile", str(snap), "--plot", str(tmp_path / "f.txt"), "--csv", str(mine)]
     )
