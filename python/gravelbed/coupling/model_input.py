@@ -5,19 +5,15 @@ writer registry :data:`gravelbed.coupling.writers.WRITERS`."""
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 
 from ..io.atomic import atomic_write_text
 from .layers import DEFAULT_POROSITY_METHOD, LayeredBed, LayerPorosity, layer_porosity, read_layers
+from .safe_text import FILE_NAME
 from .writers import MODELS, WRITERS, ModelFiles
 from .writers._common import ascii_text
 
 __all__ = ["model_input_files", "write_model_input"]
-
-
-#: what the output's file name (without folder) may be: it is written into the main file (see below)
-_FILE_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,120}")
 
 
 def model_input_files(
@@ -33,7 +29,7 @@ def model_input_files(
     _check_options(model, active_layer_m=active_layer_m)
     # the sibling files' names go into the main file as values (GAIA's FORTRAN FILE = '...', Delft3D's
     # IniComp = ...): a quote, a newline or a comment sign in the output name would break out of them
-    if not _FILE_NAME.fullmatch(main_name):
+    if not FILE_NAME.fullmatch(main_name):
         raise ValueError(
             f"output: file name {main_name!r} is not allowed here: the model's files name each other, so "
             "use letters, digits, '_', '-' and '.' only"

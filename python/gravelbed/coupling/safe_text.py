@@ -10,6 +10,8 @@ generated code as it is: a line break ends a Fortran comment (``!``), a GAIA ste
   <gravelbed.coupling.layers.read_layers>` and :class:`~gravelbed.coupling.layers.LayeredBed` accept;
   :func:`layer_text`: a layer name as every model-input writer prints it (comments, keys, table columns),
   the same characters, so that a name that got past the check still cannot break out;
+* :data:`FILE_NAME`: the form of an output file name that the generated files name each other by (GAIA's
+  ``FORTRAN FILE = '...'``, Delft3D's ``IniComp = ...``);
 * :func:`one_line`: a line of a generated header (a path, a method's provenance) kept on its line;
 * :func:`quoted`: a rejected value shown in an error message, on one line and cut short.
 
@@ -21,6 +23,7 @@ import re
 
 __all__ = [
     "comment_text",
+    "FILE_NAME",
     "LAYER_NAME",
     "LAYER_NAME_MAX",
     "LAYER_NAME_RULE",
@@ -71,6 +74,10 @@ def layer_text(name: object) -> str:
     """A layer name as the model-input writers print it: every character a :data:`LAYER_NAME` may not
     hold becomes '_', cut at 32 characters; a valid name is returned unchanged."""
     return _replace(name, _LAYER_UNSAFE, LAYER_NAME_MAX)
+
+
+#: what an output file name (without folder) may be where the generated files quote it (``fullmatch``)
+FILE_NAME = re.compile(rf"[A-Za-z0-9_][{_NAME_CHARS}]{{0,120}}")
 
 
 def one_line(text: object) -> str:
