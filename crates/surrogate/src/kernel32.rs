@@ -27,6 +27,13 @@
 //! while each kernel gives the same bits for any thread count, chunking and position of a row
 //! (every row takes the same operations; skipping an input that is zero in every row of a block
 //! adds exactly nothing, as in f64).
+//!
+//! Size (~620 lines, over the package's ~600): one job, the f32 evaluator, whose activation
+//! (`logistic32*` and its constants, ~180 lines) is its own and not a job beside it: no other
+//! evaluator uses it (the public `logistic32` forms are for the tests), the kernels inline its lane
+//! forms and share `madd32`, the safety of `logistic32_avx512` rests on its being inlined only into
+//! this file's `avx512f` functions, and the accuracy argument above (the reciprocal's rounding)
+//! spans both.
 
 use crate::activation::PORTABLE_FMA;
 use crate::kernel::for_each_tile;

@@ -1,4 +1,4 @@
-//! Lifted principal-axes bounds of the flag-only search (`flag.rs`): for a row whose first leaf
+//! Lifted principal-axes bounds of the flag-only search (`flag/`): for a row whose first leaf
 //! did not settle it, bounds of its exact squared distance `e` to *every* training row, 16 rows a
 //! vector in f32, which settle most such rows without a tree search.
 //!

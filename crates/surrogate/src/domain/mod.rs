@@ -22,7 +22,7 @@
 //!   [`MARGIN`], exceeds the best — rounding cannot drop the true nearest one).
 //!
 //! The flag alone ([`DomainIndex::inside`], what every `predict` asks) has a search of its own
-//! (`flag.rs`): a k-d tree over the standardised training rows in the input space, descended to
+//! (`flag/`): a k-d tree over the standardised training rows in the input space, descended to
 //! one leaf of LANES rows whose distances are one vector pass, which settles most rows; the rest
 //! get lower and upper bounds of their distance to every training row from a lift onto 8
 //! principal axes and the residual norm (`bound.rs`, f32 with rigorous margins), and exact
@@ -38,7 +38,9 @@
 //!
 //! Files: `mod.rs` the index and its public calls (one [`DomainIndex`], checks in parallel
 //! chunks), `build.rs` its construction (axes, leaves), `search.rs` the per-row nearest
-//! search, `flag.rs` the flag-only search, `bound.rs` its lifted principal-axes bounds.
+//! search, `flag/` the flag-only search (`mod.rs` its design note and driver, `tree.rs` its k-d
+//! tree, `kernels.rs` its per-ISA passes and entry points), `bound.rs` its lifted principal-axes
+//! bounds.
 
 mod bound;
 mod build;
