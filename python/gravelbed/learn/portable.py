@@ -27,7 +27,8 @@ Loading and predicting import numpy (and pydantic for the file's schema) only, n
 pandas (tests/test_layering.py keeps that). A fitted estimator is accepted wherever a model is through its
 ``portable()`` method (duck typing), so this module does not import the estimator.
 
-Size (~640 lines, over the package's ~600, half of them :class:`PortableModel`): one job, the model file
+Size (~760 lines, over the package's ~600, more than half of them :class:`PortableModel`, whose prediction
+runs the input checks, the range test, the domain flag and the interval in one pass): one job, the model file
 and its use. The loading, the shipped model and :func:`predict_porosity` are the model's own front (they
 return or take a :class:`PortableModel`); moved to a module of their own they would import this one while
 this path (``gravelbed.learn.portable.predict_porosity``, the documented one) re-exported them: a cycle.
