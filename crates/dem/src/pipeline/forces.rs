@@ -19,6 +19,12 @@ const PAIR_BLOCK_MIN_WORK: usize = 384;
 /// Pair-pass tasks per force evaluation at most (beyond the minimum work): enough for work
 /// stealing to even out the threads when the pairs are unevenly spread over the owners.
 const PAIR_BLOCKS: usize = 64;
+/// A force evaluation runs dilute (touch flags, no zero forces stored; see `PairPass::dilute`)
+/// when fewer than 1 / DILUTE_BELOW of the listed pairs touched in the one before: a settled
+/// bed has about half touching and keeps the plain passes (the flags' extra load and select
+/// per reverse entry cost it ~1 % of its instructions); a pour's free fall, most pairs out of
+/// reach in beds larger than the caches, gains from the flags.
+const DILUTE_BELOW: usize = 4;
 
 /// Start of each pair-pass block of owners (`starts[b]..starts[b + 1]`), cut where the work
 /// `i + offsets[i]` (owner rows + pairs before row i) crosses multiples of the target, so that
@@ -180,11 +186,21 @@ impl Simulation {
         if starts.last() != Some(&n) {
             pair_blocks(offsets, rows, n, &mut starts);
         }
+        // Dilute when under a quarter of the listed pairs touched in the last evaluation (a
+        // count, the same for any thread count; either way the same bits): the passes then
+        // trade the zero forces of the pairs out of reach for a touch flag per pair.
+        let dilute = self
+            .pass_mode
+            .unwrap_or(self.s.n_contacts.saturating_mul(DILUTE_BELOW) < offsets[rows]);
         let mut blocks = Vec::with_capacity(starts.len());
         {
             let mut rest_f = &mut f[..];
             let mut rest_t = &mut torque[..];
-            let mut rest_out = &mut self.pair_out[..];
+            // the last slot of pair_out is no pair's: it stays +0.0, the force the gather pass
+            // reads for a pair whose touch flag is clear
+            let np = self.pair_touch.len();
+            let mut rest_out = &mut self.pair_out[..np];
+            let mut rest_tf = &mut self.pair_touch[..];
             let mut rest_h = &mut self.shear[..];
             let mut rest_r = &mut self.roll[..];
             for w in starts.windows(2) {
@@ -193,15 +209,17 @@ impl Simulation {
                 let (fb, rf) = std::mem::take(&mut rest_f).split_at_mut(hi - lo);
                 let (tb, rt) = std::mem::take(&mut rest_t).split_at_mut(hi - lo);
                 let (o, ro) = std::mem::take(&mut rest_out).split_at_mut(len);
+                let (tf, rtf) = std::mem::take(&mut rest_tf).split_at_mut(len);
                 let (h, rh) = std::mem::take(&mut rest_h).split_at_mut(len);
                 let len_r = len.min(rest_r.len()); // rest_r is empty unless epsd
                 let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len_r);
                 rest_f = rf;
                 rest_t = rt;
                 rest_out = ro;
+                rest_tf = rtf;
                 rest_h = rh;
                 rest_r = rr;
-                blocks.push((lo, hi, fb, tb, o, h, r));
+                blocks.push((lo, hi, fb, tb, (o, tf), h, r));
             }
         }
         self.block_starts = starts;
@@ -223,16 +241,20 @@ impl Simulation {
             single_pc,
             per: self.periodic,
             avx2: avx2_available(),
+            dilute,
         };
         let (n_contacts, worst_pair) = blocks
             .into_par_iter()
-            .map(|(lo, hi, fb, tb, outs, hs, hr)| pass.block(lo, hi, fb, tb, outs, hs, hr))
+            .map(|(lo, hi, fb, tb, (outs, tf), hs, hr)| {
+                pass.block(lo, hi, fb, tb, outs, tf, hs, hr)
+            })
             .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
 
         let t_gather = Instant::now();
         self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
         // 2. per particle: body forces, gather pairs, walls
         let pair_out = &self.pair_out;
+        let pair_touch = &self.pair_touch;
         let rev_offsets = &self.rev_offsets;
         let rev_pairs = &self.rev_pairs;
         let walls = &self.walls.shapes;
@@ -250,6 +272,8 @@ impl Simulation {
         }
         let gp = GatherPass {
             pair_out,
+            pair_touch,
+            dilute,
             offsets,
             rows,
             rev_offsets,

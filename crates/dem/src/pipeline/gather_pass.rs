@@ -24,6 +24,11 @@ pub(super) const GATHER_BLOCK: usize = 128;
 /// Read-only inputs of the per-particle pass (body forces, reverse pairs, walls, final kick).
 pub(super) struct GatherPass<'a> {
     pub(super) pair_out: &'a [PairForce],
+    /// Touch flag per pair (`Simulation::pair_touch`), read in a [`dilute`](Self::dilute)
+    /// pass: where clear, the pair's force is the last, zero slot of `pair_out`.
+    pub(super) pair_touch: &'a [u8],
+    /// The pair pass ran dilute (set the touch flags, stored no zero forces).
+    pub(super) dilute: bool,
     /// Row offsets of the pair list: a particle without own pairs has no pair-pass sums in
     /// `f`, `torque` (they are stale there) and starts from zero.
     pub(super) offsets: &'a [usize],
@@ -315,6 +320,8 @@ impl GatherPass<'_> {
     ) -> GatherResult {
         let GatherPass {
             pair_out,
+            pair_touch,
+            dilute,
             offsets,
             rows,
             rev_offsets,
@@ -397,25 +404,39 @@ impl GatherPass<'_> {
         // partner's sums in memory. Per particle the same sums in the same order as a loop per
         // particle, which mispredicted its end about once per particle (callgrind
         // --branch-sim: 0.83 M of a dense 3930-grain window's 2.2 M mispredicted branches).
-        for &[kp, j] in &rev_pairs[rev_off[0]..rev_off[m]] {
-            let t = (j as usize).wrapping_sub(lo);
-            debug_assert!(t < m && (kp as usize) < pair_out.len());
-            // SAFETY: reverse entries are pair indices (< pair_out.len()), built together
-            // with pair_out in build_indices; the entries rev_off[0]..rev_off[m] are those of
-            // the partners lo..hi, so t = j - lo < m = fb.len() = tb.len().
-            let (o, fa, ta) = unsafe {
-                (
-                    pair_out.get_unchecked(kp as usize),
-                    fb.get_unchecked_mut(t),
-                    tb.get_unchecked_mut(t),
-                )
-            };
-            fa[0] -= o.fi[0];
-            fa[1] -= o.fi[1];
-            fa[2] -= o.fi[2];
-            ta[0] += o.tj[0];
-            ta[1] += o.tj[1];
-            ta[2] += o.tj[2];
+        // Dilute: a pair that did not touch has no force stored; its entry reads the zero
+        // slot at the end of pair_out instead (the same +0.0 as a stored zero force, so the
+        // same sums), chosen without a branch. The flags are 1 B a pair, so a dilute bed's
+        // many untouched pairs cost no scattered 48 B load. Dense: every pair's force is
+        // stored (half the listed pairs touch, in no pattern), read directly.
+        let zero = pair_touch.len();
+        debug_assert!(!dilute || pair_out.len() == zero + 1);
+        let entries = &rev_pairs[rev_off[0]..rev_off[m]];
+        if dilute {
+            for &[kp, j] in entries {
+                let kp = kp as usize;
+                debug_assert!(kp < zero);
+                // SAFETY: reverse entries are pair indices (< pair_touch.len() =
+                // pair_out.len() - 1), built together with both in build_indices.
+                let touched =
+                    0usize.wrapping_sub(usize::from(unsafe { *pair_touch.get_unchecked(kp) }));
+                let slot = zero ^ ((kp ^ zero) & touched);
+                // SAFETY: slot is kp or the zero slot, both < pair_out.len().
+                gather_entry(unsafe { pair_out.get_unchecked(slot) }, j, lo, fb, tb);
+            }
+        } else {
+            for &[kp, j] in entries {
+                debug_assert!((kp as usize) < pair_out.len());
+                // SAFETY: reverse entries are pair indices (< pair_out.len()), built together
+                // with pair_out in build_indices.
+                gather_entry(
+                    unsafe { pair_out.get_unchecked(kp as usize) },
+                    j,
+                    lo,
+                    fb,
+                    tb,
+                );
+            }
         }
         // then the walls, added last as before (a loop of its own: with the wall call in the
         // force loop, the force sums lived on the stack for every grain)
@@ -512,4 +533,21 @@ impl GatherPass<'_> {
         }
         (nwc, worst, bad, maxd2)
     }
+}
+
+/// Adds the share `o` of one reverse entry to its partner `j`'s sums (`fb`, `tb` indexed
+/// `j - lo`): the force with its sign flipped, the torque on j as it is.
+#[inline(always)]
+fn gather_entry(o: &PairForce, j: u32, lo: usize, fb: &mut [[f64; 3]], tb: &mut [[f64; 3]]) {
+    let t = (j as usize).wrapping_sub(lo);
+    debug_assert!(t < fb.len() && t < tb.len());
+    // SAFETY: the gather pass passes the entries rev_off[0]..rev_off[m] of the partners
+    // lo..hi, so t = j - lo < m = fb.len() = tb.len().
+    let (fa, ta) = unsafe { (fb.get_unchecked_mut(t), tb.get_unchecked_mut(t)) };
+    fa[0] -= o.fi[0];
+    fa[1] -= o.fi[1];
+    fa[2] -= o.fi[2];
+    ta[0] += o.tj[0];
+    ta[1] += o.tj[1];
+    ta[2] += o.tj[2];
 }

@@ -82,8 +82,12 @@ impl Simulation {
                 *f += 1;
             }
         }
-        // every pair's force is written by the pair pass before it is read: no clearing
-        self.pair_out.resize(np, PairForce::default());
+        // a pair's force is written by the pair pass before it is read (where its touch flag is
+        // set, also written by the pair pass): no clearing; one more slot, never a pair's, holds
+        // the +0.0 force read for the pairs that do not touch
+        self.pair_out.resize(np + 1, PairForce::default());
+        self.pair_out[np] = PairForce::default();
+        self.pair_touch.resize(np, 0);
         if self.shear.len() != np {
             self.shear.resize(np, [0.0; 3]);
         }

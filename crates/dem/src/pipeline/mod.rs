@@ -22,6 +22,11 @@
 //! chosen at run time (the same IEEE operations in the same order, hence the same bits). Without
 //! rolling history the pair law runs on lanes of four touching pairs (`pair_lanes`: each lane
 //! the scalar law's operations, branches as selects), 4 pairs per instruction in the AVX2 build.
+//! In a dilute bed (under a quarter of the listed pairs touching in the evaluation before) the
+//! pair pass stores no zero force for the pairs out of reach but a 1-byte touch flag per pair,
+//! and the gather pass reads a flagged pair's force and a zero slot for the others, so that a
+//! free-falling bed larger than the caches does not pay a scattered 48-byte load per listed pair
+//! (same sums, same bits; `tests/dilute_passes_bit_identical.rs`).
 //! The wall loop skips particles that were farther than the largest displacement since the
 //! last list build plus the wall displacement from every wall at that build and hold no wall
 //! history.
@@ -88,7 +93,16 @@ pub struct Simulation {
     /// [pair index, j] in pair order (the partner with each entry lets the gather pass run one
     /// flat loop over a block's entries).
     rev_pairs: Vec<[u32; 2]>,
+    /// Per pair, its share for the partner j (force on i, torque on j), and one last slot that
+    /// stays +0.0 (`pair_touch`); written by the pair pass for the touching pairs only.
     pair_out: Vec<PairForce>,
+    /// Per pair, 1 when it touched in the last pair pass, else 0: the gather pass reads the
+    /// pair's `pair_out` entry only then, the zero slot otherwise (1 B a pair instead of a
+    /// scattered 48 B load, for the many listed pairs of a dilute bed that do not touch).
+    pair_touch: Vec<u8>,
+    /// The dilute / dense choice of the passes forced (tests, benchmarks); None: by the touching
+    /// fraction (`forces::DILUTE_BELOW`). Not physics: the same bits either way.
+    pass_mode: Option<bool>,
     /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
     /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
@@ -211,6 +225,8 @@ impl Simulation {
             rev_offsets: Vec::new(),
             rev_pairs: Vec::new(),
             pair_out: Vec::new(),
+            pair_touch: Vec::new(),
+            pass_mode: None,
             block_starts: Vec::new(),
             shear,
             roll,
@@ -312,6 +328,16 @@ impl Simulation {
                 )
             }
         }
+    }
+
+    /// Force the pair and gather passes to run dilute (`Some(true)`: a touch flag per pair, no
+    /// zero forces stored) or dense (`Some(false)`), or let each force evaluation choose by the
+    /// fraction of listed pairs that touched in the one before (`None`, the default). Speed only:
+    /// the results are the same bits in every mode (`tests/dilute_passes_bit_identical.rs`);
+    /// for tests and benchmarks.
+    #[doc(hidden)]
+    pub fn force_pass_mode(&mut self, dilute: Option<bool>) {
+        self.pass_mode = dilute;
     }
 
     /// Start (Some) or stop (None) the vibration of all walls at the current time. The walls

@@ -49,6 +49,10 @@ pub(super) struct PairPass<'a> {
     /// fuses a*b+c on its own; the lane law runs four pairs per 256-bit register there, two
     /// per 128-bit register in the generic build).
     pub(super) avx2: bool,
+    /// Dilute bed (few listed pairs touch, [`super::forces`] decides per evaluation): the
+    /// lane pass marks each pair's touch flag instead of storing a zero force for the pairs
+    /// out of reach, and the gather pass reads the flags. Either way the same bits.
+    pub(super) dilute: bool,
 }
 
 type BlockResult = (usize, Worst);
@@ -82,8 +86,10 @@ thread_local! {
 impl PairPass<'_> {
     /// Pair forces for owners `lo..hi`: force and torque on i summed in row order into
     /// `fb`/`tb` (indexed i - lo; meaningful only for rows with partners, the others are left
-    /// as they were or zeroed), j's share into `outs`; returns (touching pairs, the worst contacts by
-    /// pair index).
+    /// as they were or zeroed), j's share into `outs`; in a [`dilute`](Self::dilute) pass the
+    /// touch flags `tf` are set (1 touching, 0 not) and the `outs` of the pairs that do not
+    /// touch are left as they were, else those are stored as zero (the pair-by-pair law, used
+    /// for epsd, does both); returns (touching pairs, the worst contacts by pair index).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn block(
         &self,
@@ -92,15 +98,16 @@ impl PairPass<'_> {
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: AVX2 presence was checked at run time (avx2_available).
-            return unsafe { self.block_avx2(lo, hi, fb, tb, outs, hs, hr) };
+            return unsafe { self.block_avx2(lo, hi, fb, tb, outs, tf, hs, hr) };
         }
-        self.block_dispatch(lo, hi, fb, tb, outs, hs, hr)
+        self.block_dispatch(lo, hi, fb, tb, outs, tf, hs, hr)
     }
 
     /// Monomorphised on the loop-invariant model switches (rolling model, history update), so
@@ -114,27 +121,28 @@ impl PairPass<'_> {
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
         match (self.settings.rolling, self.settings.update_history) {
             (RollingModel::None, true) => {
-                self.block_roll::<ROLL_NONE, true>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_NONE, true>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
             (RollingModel::None, false) => {
-                self.block_roll::<ROLL_NONE, false>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_NONE, false>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
             (RollingModel::Cdt, true) => {
-                self.block_roll::<ROLL_CDT, true>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_CDT, true>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
             (RollingModel::Cdt, false) => {
-                self.block_roll::<ROLL_CDT, false>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_CDT, false>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
             (RollingModel::Epsd, true) => {
-                self.block_roll::<ROLL_EPSD, true>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_EPSD, true>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
             (RollingModel::Epsd, false) => {
-                self.block_roll::<ROLL_EPSD, false>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_roll::<ROLL_EPSD, false>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
         }
     }
@@ -150,20 +158,32 @@ impl PairPass<'_> {
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
         // epsd (rolling history) keeps the pair-by-pair law; the others run on lanes
         if ROLL == ROLL_EPSD {
             if self.per.is_some() {
-                self.block_impl::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_impl::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, tf, hs, hr)
             } else {
-                self.block_impl::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, hs, hr)
+                self.block_impl::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, tf, hs, hr)
             }
-        } else if self.per.is_some() {
-            self.block_lanes::<ROLL, UPDATE, true>(lo, hi, fb, tb, outs, hs)
         } else {
-            self.block_lanes::<ROLL, UPDATE, false>(lo, hi, fb, tb, outs, hs)
+            match (self.per.is_some(), self.dilute) {
+                (true, true) => {
+                    self.block_lanes::<ROLL, UPDATE, true, true>(lo, hi, fb, tb, outs, tf, hs)
+                }
+                (true, false) => {
+                    self.block_lanes::<ROLL, UPDATE, true, false>(lo, hi, fb, tb, outs, tf, hs)
+                }
+                (false, true) => {
+                    self.block_lanes::<ROLL, UPDATE, false, true>(lo, hi, fb, tb, outs, tf, hs)
+                }
+                (false, false) => {
+                    self.block_lanes::<ROLL, UPDATE, false, false>(lo, hi, fb, tb, outs, tf, hs)
+                }
+            }
         }
     }
 
@@ -174,13 +194,14 @@ impl PairPass<'_> {
     /// in the same order, hence the same bits as the pair-by-pair loop.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn block_lanes<const ROLL: u8, const UPDATE: bool, const PER: bool>(
+    fn block_lanes<const ROLL: u8, const UPDATE: bool, const PER: bool, const DILUTE: bool>(
         &self,
         lo: usize,
         hi: usize,
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
     ) -> BlockResult {
         let PairPass {
@@ -223,6 +244,7 @@ impl PairPass<'_> {
         let base = offsets[lo.min(rows)];
         // what the unchecked accesses below and in the queue rely on
         assert!(outs.len() >= offsets[hi.min(rows)] - base && hs.len() == outs.len());
+        assert!(tf.len() == outs.len());
         assert!(fb.len() >= hi.min(rows).saturating_sub(lo) && tb.len() == fb.len());
         // The thread's queue, used through a pointer taken out of `LocalKey::with`: a block body
         // inside the `with` closure would be one function shared by the generic and the AVX2
@@ -274,7 +296,16 @@ impl PairPass<'_> {
                 k += 1;
                 debug_assert!(kb < outs.len() && kb < hs.len());
                 let touch = r2 < radsum * radsum;
-                unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
+                // dilute: the gather pass reads the force of a pair only where its flag is set
+                // (a touching pair's force is written by the flush), so no zero force is stored
+                // for the others (nearly every listed pair of a dilute pour); dense: every
+                // pair's force is read, the others' stored as zero (monomorphised: a branch
+                // on the mode here cost ~4 instructions a pair).
+                if DILUTE {
+                    unsafe { *tf.get_unchecked_mut(kb) = u8::from(touch) };
+                } else {
+                    unsafe { *outs.get_unchecked_mut(kb) = PairForce::default() };
+                }
                 // a pair out of reach loses its history (`if vec_is_set(h) { *h = [0.0; 3] }`
                 // there). The branch is on the combined condition, rarely true (a contact that
                 // opened this step), so it is predicted; the condition passes through
@@ -316,10 +347,11 @@ impl PairPass<'_> {
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
-        self.block_dispatch(lo, hi, fb, tb, outs, hs, hr)
+        self.block_dispatch(lo, hi, fb, tb, outs, tf, hs, hr)
     }
 
     /// ROLL: [`ROLL_NONE`], [`ROLL_CDT`] or [`ROLL_EPSD`] (must match `settings`); UPDATE = settings.update_history;
@@ -333,6 +365,7 @@ impl PairPass<'_> {
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         outs: &mut [PairForce],
+        tf: &mut [u8],
         hs: &mut [[f64; 3]],
         hr: &mut [[f64; 3]],
     ) -> BlockResult {
@@ -364,6 +397,7 @@ impl PairPass<'_> {
         if ROLL == ROLL_EPSD {
             assert!(hr.len() == hs.len());
         }
+        assert!(tf.len() == outs.len());
         let mut nc = 0usize;
         let mut worst = Worst::NONE;
         let dt = settings.dt;
@@ -408,6 +442,8 @@ impl PairPass<'_> {
                     };
                     let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                     let radsum = ri + rj;
+                    // SAFETY: tf.len() == outs.len() (asserted above) and k - base < outs.len().
+                    unsafe { *tf.get_unchecked_mut(k - base) = u8::from(r2 < radsum * radsum) };
                     if r2 >= radsum * radsum {
                         *out = PairForce::default();
                         if ROLL == ROLL_EPSD {

@@ -102,8 +102,16 @@ fn bits(o: &Out) -> Vec<u64> {
 }
 
 /// One block over all owners, with the pair-by-pair law (`reference`) or the pass's own
-/// choice (the lane law for ROLL none / cdt), in the AVX2 build or not.
-fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2: bool) -> Out {
+/// choice (the lane law for ROLL none / cdt), in the AVX2 build or not, dilute (touch flags)
+/// or dense (zero forces stored).
+fn run(
+    b: &Bed,
+    table: &MaterialTable,
+    s: ContactSettings,
+    reference: bool,
+    avx2: bool,
+    dilute: bool,
+) -> Out {
     let n = b.x.len();
     let np = b.partners.len();
     let owners: Vec<u32> = (0..n)
@@ -127,6 +135,7 @@ fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2
         single_pc: table.single(),
         per: None,
         avx2,
+        dilute,
     };
     let mut fb = vec![[7.0; 3]; n];
     let mut tb = vec![[7.0; 3]; n];
@@ -137,26 +146,28 @@ fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2
         };
         np
     ];
+    // flags start set, outputs at 7.0: a flag the pass forgets to clear shows as a force
+    let mut tf = vec![1u8; np];
     let mut hs = b.shear.clone();
     let mut hr: Vec<[f64; 3]> = Vec::new();
     let (nc, w) = if reference {
         match (s.rolling, s.update_history) {
             (RollingModel::None, true) => pass.block_impl::<ROLL_NONE, true, false>(
-                0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                0, n, &mut fb, &mut tb, &mut outs, &mut tf, &mut hs, &mut hr,
             ),
             (RollingModel::None, false) => pass.block_impl::<ROLL_NONE, false, false>(
-                0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                0, n, &mut fb, &mut tb, &mut outs, &mut tf, &mut hs, &mut hr,
             ),
             (RollingModel::Cdt, true) => pass.block_impl::<ROLL_CDT, true, false>(
-                0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                0, n, &mut fb, &mut tb, &mut outs, &mut tf, &mut hs, &mut hr,
             ),
             (RollingModel::Cdt, false) => pass.block_impl::<ROLL_CDT, false, false>(
-                0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr,
+                0, n, &mut fb, &mut tb, &mut outs, &mut tf, &mut hs, &mut hr,
             ),
             _ => unreachable!(),
         }
     } else {
-        pass.block(0, n, &mut fb, &mut tb, &mut outs, &mut hs, &mut hr)
+        pass.block(0, n, &mut fb, &mut tb, &mut outs, &mut tf, &mut hs, &mut hr)
     };
     // rows without partners: not the pass's output (the gather pass ignores them; the lane
     // pass zeroes them, the pair-by-pair pass leaves them)
@@ -166,9 +177,16 @@ fn run(b: &Bed, table: &MaterialTable, s: ContactSettings, reference: bool, avx2
             tb[i] = [0.0; 3];
         }
     }
+    // what the gather pass reads: dilute, the stored share where the touch flag is set and
+    // +0.0 where it is clear; dense, every stored share
     let o = outs
         .iter()
-        .map(|p| [p.fi[0], p.fi[1], p.fi[2], p.tj[0], p.tj[1], p.tj[2]])
+        .zip(&tf)
+        .map(|(p, &t)| match (dilute, t) {
+            (true, 0) => [0.0; 6],
+            (true, 1) | (false, _) => [p.fi[0], p.fi[1], p.fi[2], p.tj[0], p.tj[1], p.tj[2]],
+            (true, _) => panic!("touch flag {t}"),
+        })
         .collect();
     (nc, w, fb, tb, o, hs)
 }
@@ -189,14 +207,20 @@ fn lane_law_gives_the_bits_of_the_pair_by_pair_law() {
                         dt: 1e-5,
                         update_history,
                     };
-                    let want = run(&b, &table, s, true, false);
+                    let want = run(&b, &table, s, true, false, false);
                     // the bed exercises what it should: touching and not, slip and stick
                     assert!(want.0 > 40 && want.0 < b.partners.len(), "{}", want.0);
-                    let got = run(&b, &table, s, false, false);
-                    assert!(bits(&got) == bits(&want), "generic {s:?} seed {seed}");
-                    if avx2 {
-                        let got = run(&b, &table, s, false, true);
-                        assert!(bits(&got) == bits(&want), "avx2 {s:?} seed {seed}");
+                    assert!(bits(&run(&b, &table, s, true, false, true)) == bits(&want));
+                    for dilute in [false, true] {
+                        let got = run(&b, &table, s, false, false, dilute);
+                        assert!(
+                            bits(&got) == bits(&want),
+                            "generic {s:?} seed {seed} {dilute}"
+                        );
+                        if avx2 {
+                            let got = run(&b, &table, s, false, true, dilute);
+                            assert!(bits(&got) == bits(&want), "avx2 {s:?} seed {seed} {dilute}");
+                        }
                     }
                 }
             }
