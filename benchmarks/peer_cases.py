@@ -117,6 +117,23 @@ CASES["uniform_pour"] = Case(
     5e-5,
     20000,
 )
+# the campaign's other size ratio (issue 13: >= 3x on mixtures at d/D 0.14 and 0.3): D 10 mm with 3 mm
+# fines, 30 % by mass, 800 coarse grains (about 13 500 grains, as many as the campaign's packings), a box of
+# the same bed height as mixture_pour's, poured to rest over the same 0.4 s; dt 2e-5 s = 0.11 Rayleigh times
+# of the fines (mixture_pour: 1e-5 s = 0.12 of its 1.4 mm fines); not in the default set:
+# --cases mixture_pour_d03
+CASES["mixture_pour_d03"] = Case(
+    "mixture_pour_d03",
+    "whole binary pour to rest (D 10 mm, d 3 mm, 30 % fines by mass, 20 000 steps)",
+    0.010,
+    0.003,
+    0.30,
+    800,
+    (0.1414, 0.1414, 0.3),
+    0.25,
+    2e-5,
+    20000,
+)
 DEFAULT_CASES = ("uniform", "binary014", "binary005", "lognormal")
 
 
