@@ -87,6 +87,10 @@ def export(
     guard(go, inputs=[source, model])
 
 
+#: what ``import -o`` may be named: the HDF5 snapshot it writes (Snapshot.load reads either)
+SNAPSHOT_SUFFIXES = (".h5", ".hdf5")
+
+
 @app.command("import")
 def import_(
     dump: Annotated[Path, typer.Argument(help="LAMMPS/LIGGGHTS dump custom file")],
@@ -94,15 +98,29 @@ def import_(
     container_from: Annotated[
         Path | None, typer.Option("--container-from", help="take the container from this scenario")
     ] = None,
-    density: Annotated[float, typer.Option(help="grain density if the dump has no mass column")] = 2350.0,
+    density: Annotated[
+        float, typer.Option(help="grain density (kg/m³) if the dump has no mass column")
+    ] = 2350.0,
     frame: Annotated[int, typer.Option(help="frame index (default: the last)")] = -1,
 ) -> None:
     """Read a LAMMPS/LIGGGHTS dump into a snapshot."""
 
     def go():
         from ..io.dump import read_lammps_dump
+        from ..scenario import MAX_DENSITY
         from ..snapshot import Container
 
+        # the options before any file is read or written (a density of -1 was reported as a negative mass
+        # of the first grain; x.txt got HDF5 bytes)
+        if not 0 < density <= MAX_DENSITY:
+            raise ValueError(
+                f"--density = {density:g}: must be a grain density in (0, {MAX_DENSITY:g}] kg/m³ (as a "
+                "scenario's materials)"
+            )
+        if output.suffix.lower() not in SNAPSHOT_SUFFIXES:
+            raise ValueError(
+                f"output: {str(output)!r} must end in {' or '.join(SNAPSHOT_SUFFIXES)} (an HDF5 snapshot)"
+            )
         cont = None
         scn = None
         if container_from is not None:

@@ -4,7 +4,9 @@ Written: ``ITEM: ATOMS id type x y z vx vy vz radius omegax omegay omegaz mass``
 bounding box as the box (``pp`` on its periodic axes). Read: one frame of any ``dump custom`` file with
 ``id type``, positions (``x y z``, unwrapped ``xu yu zu`` or scaled ``xs ys zs``) and ``radius`` or
 ``diameter``. LAMMPS types are 1-based: type = material index + 1. Errors are :class:`SnapshotError`
-naming the file (and line where one is known).
+naming the file (and line where one is known). Refused: a triclinic box (``BOX BOUNDS xy xz yz ...``: its
+tilt would be lost), a column name given twice in the ``ITEM: ATOMS`` header, and a radius above
+:data:`MAX_RADIUS` (checked before the masses are computed from it).
 """
 
 from __future__ import annotations
@@ -19,7 +21,12 @@ import numpy as np
 from ..snapshot import Container, Snapshot, SnapshotError
 from .atomic import atomic_path
 
-__all__ = ["read_lammps_dump", "write_lammps_dump"]
+__all__ = ["MAX_RADIUS", "read_lammps_dump", "write_lammps_dump"]
+
+#: The largest grain radius (m) a dump may give: grains up to 10 m across, the largest diameter a scenario's
+#: grain-size distribution accepts (gravelbed.grains.distributions). A radius of 1e200 (a unit mix-up, a
+#: corrupted column) overflowed the mass ρ·4/3·π·r³ to inf with a numpy warning on the terminal.
+MAX_RADIUS = 5.0
 
 
 def write_lammps_dump(snap: Snapshot, path: str | os.PathLike, timestep: int | None = None) -> None:
@@ -80,7 +87,18 @@ def _read_frames(path: Path):
                 raise SnapshotError(f"{path}:{i + 9}: expected 'ITEM: ATOMS ...'")
         except (IndexError, ValueError):
             raise SnapshotError(f"{path}:{i + 1}: truncated or malformed dump header") from None
+        if {"xy", "xz", "yz"} & set(flags):  # the tilt would be lost: refused, not read as a box
+            raise SnapshotError(
+                f"{path}:{i + 5}: triclinic box (BOX BOUNDS with xy xz yz tilt factors): gravelbed reads "
+                "orthogonal boxes only (ITEM: BOX BOUNDS with three boundary flags, e.g. 'pp pp ff', and a "
+                "'lo hi' pair per axis)"
+            )
         cols = head.split()[2:]
+        dup = next((c for k, c in enumerate(cols) if c in cols[:k]), None)
+        if dup is not None:
+            raise SnapshotError(
+                f"{path}:{i + 9}: column {dup!r} appears twice in the ITEM: ATOMS header (each column once)"
+            )
         rows = lines[i + 9 : i + 9 + n]
         if len(rows) < n:
             raise SnapshotError(f"{path}: frame at timestep {ts} announces {n} atoms but has {len(rows)}")
@@ -155,9 +173,16 @@ def read_lammps_dump(
     if pos_cols[0] == "xs":
         for k in range(3):
             pos[:, k] = bounds[k][0] + pos[:, k] * (bounds[k][1] - bounds[k][0])
-    r = col(size_col)
-    if size_col == "diameter":
-        r = r / 2.0
+    size = col(size_col)
+    r = size / 2.0 if size_col == "diameter" else size
+    big = np.flatnonzero(r > MAX_RADIUS)  # inf too; NaN and r <= 0 are Snapshot.check's
+    if big.size:
+        k = int(big[0])
+        top = MAX_RADIUS if size_col == "radius" else 2 * MAX_RADIUS
+        raise SnapshotError(
+            f"{path}: column {size_col!r} = {size[k]:g} at grain id {int(ids[k])}: allowed "
+            f"0 < {size_col} ≤ {top:g} m (sizes in another unit than metres?)"
+        )
     vel = np.column_stack([col(c) for c in ("vx", "vy", "vz")]) if pick(("vx", "vy", "vz")) else None
     om = (
         np.column_stack([col(c) for c in ("omegax", "omegay", "omegaz")])

@@ -36,6 +36,7 @@ Minimal example::
 
 from __future__ import annotations
 
+from ._base import MAX_DENSITY as MAX_DENSITY
 from ._base import MAX_GRAINS as MAX_GRAINS
 from .errors import ScenarioError, format_validation_error
 from .geometry import (

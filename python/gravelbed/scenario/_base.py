@@ -26,6 +26,9 @@ PosVec3 = Annotated[tuple[Pos, Pos, Pos], BeforeValidator(_as_tuple)]
 #: the most grains one insert stage may ask for (by count, or estimated from mass or bed_height)
 MAX_GRAINS = 100_000_000
 
+#: the densest grain material (kg/m³) a scenario's ``[[materials]]`` (and ``gravelbed import --density``) take
+MAX_DENSITY = 1e5
+
 
 class _Model(BaseModel):
     # strict: no coercion (count = true or "100" is refused, not read as 1 or 100); finite: NaN and inf are

@@ -12,7 +12,7 @@ from pydantic import (
     Field,
 )
 
-from ._base import Vec3, _Model
+from ._base import MAX_DENSITY, Vec3, _Model
 
 
 class SimulationSettings(_Model):
@@ -35,7 +35,7 @@ class SimulationSettings(_Model):
 
 class Material(_Model):
     name: Annotated[str, Field(min_length=1)]
-    density: Annotated[float, Field(gt=0, le=1e5)] = 2350.0
+    density: Annotated[float, Field(gt=0, le=MAX_DENSITY)] = 2350.0
     youngs_modulus: Annotated[float, Field(gt=0, le=1e13)] = 5.0e6
     poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)] = 0.45
     restitution: Annotated[float, Field(gt=0, le=1.0)] = 0.4

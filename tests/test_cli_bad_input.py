@@ -1,0 +1,88 @@
+"""Bad input found by the third hostile-user sweep: each is one line on stderr naming the file (or option),
+the field and the allowed range, exit 2, and nothing is written (no output file, no output folder)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from gravelbed.cli import app
+
+runner = CliRunner()
+
+_HEAD = "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\n"
+_BOX = "ITEM: BOX BOUNDS pp pp ff\n0 0.1\n0 0.1\n0 0.1\n"
+_ATOMS = "ITEM: ATOMS id type x y z radius\n1 1 0.05 0.05 0.01 0.004\n2 1 0.03 0.03 0.03 0.004\n"
+
+
+def _refused(args: list[str], *words: str) -> str:
+    """Run ``gravelbed ARGS``; assert exit 2, one line on stderr holding ``words``, nothing on stdout."""
+    r = runner.invoke(app, args)
+    err = r.stderr.strip()
+    assert r.exit_code == 2, (args, r.output, r.exception)
+    assert r.stdout == "", (args, r.stdout)
+    assert "Traceback" not in err and len(err.splitlines()) == 1, (args, err)
+    for w in words:
+        assert w in err, (args, err)
+    return err
+
+
+def _dump(tmp_path: Path, text: str, name: str = "in.dump") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# -- gravelbed import ------------------------------------------------------------------------------------
+
+
+def test_import_refuses_a_triclinic_box(tmp_path):
+    tri = "ITEM: BOX BOUNDS xy xz yz pp pp ff\n0 0.1 0.01\n0 0.1 0\n0 0.1 0\n"
+    dump = _dump(tmp_path, _HEAD + tri + _ATOMS)
+    out = tmp_path / "s.h5"
+    _refused(["import", str(dump), "-o", str(out)], "in.dump:5", "triclinic box", "orthogonal boxes only")
+    assert not out.exists()
+
+
+def test_import_refuses_a_column_named_twice(tmp_path):
+    atoms = "ITEM: ATOMS id type x y z radius x\n" + (
+        "1 1 0.05 0.05 0.01 0.004 0.07\n2 1 0.03 0.03 0.03 0.004 0.02\n"
+    )
+    dump = _dump(tmp_path, _HEAD + _BOX + atoms)
+    out = tmp_path / "s.h5"
+    _refused(["import", str(dump), "-o", str(out)], "in.dump:9", "column 'x' appears twice")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("density", ["-1", "0", "nan", "1e6"])
+def test_import_density_is_an_option_with_a_range(tmp_path, density):
+    dump = _dump(tmp_path, _HEAD + _BOX + _ATOMS)
+    out = tmp_path / "s.h5"
+    err = _refused(["import", str(dump), "-o", str(out), "--density", density], "--density", "(0, 100000]")
+    assert "mass" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("column,value", [("radius", "1e200"), ("radius", "inf"), ("diameter", "1e308")])
+def test_import_a_huge_size_is_a_range_error_not_a_numpy_warning(tmp_path, column, value):
+    atoms = f"ITEM: ATOMS id type x y z {column}\n1 1 0.05 0.05 0.01 {value}\n2 1 0.03 0.03 0.03 0.004\n"
+    dump = _dump(tmp_path, _HEAD + _BOX + atoms)
+    out = tmp_path / "s.h5"
+    top = "5 m" if column == "radius" else "10 m"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _refused(["import", str(dump), "-o", str(out)], "in.dump", f"column {column!r}", f"≤ {top}")
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["x.txt", "x.dump", "x"])
+def test_import_output_must_be_an_h5_snapshot(tmp_path, name):
+    dump = _dump(tmp_path, _HEAD + _BOX + _ATOMS)
+    _refused(["import", str(dump), "-o", str(tmp_path / name)], "must end in .h5 or .hdf5")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.dump"]
+    r = runner.invoke(app, ["import", str(dump), "-o", str(tmp_path / "ok.h5")])
+    assert r.exit_code == 0 and (tmp_path / "ok.h5").is_file(), r.output
