@@ -86,3 +86,34 @@ def test_import_output_must_be_an_h5_snapshot(tmp_path, name):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.dump"]
     r = runner.invoke(app, ["import", str(dump), "-o", str(tmp_path / "ok.h5")])
     assert r.exit_code == 0 and (tmp_path / "ok.h5").is_file(), r.output
+
+
+# -- --seed, baselines --frings-p-mm / --cpm-k -------------------------------------------------------------
+
+
+def _seed_args(cmd: str, tmp_path: Path, seed: str) -> list[str]:
+    data = tmp_path / "d.parquet"
+    data.write_bytes(b"PAR1 (never read: the options are checked first)")
+    return {
+        "baselines": ["baselines", "--dataset", str(data), "-o", str(tmp_path / "out"), "--seed", seed],
+        "train": ["train", str(data), "-o", str(tmp_path / "m.json"), "--seed", seed],
+        "dataset": ["dataset", "--bridging", "b.h5", "--percolation", "p.h5", "-o", str(tmp_path / "out")]
+        + ["--seed", seed],
+        "reproduce": ["reproduce", "-o", str(tmp_path / "out"), "--seed", seed],
+    }[cmd]
+
+
+@pytest.mark.parametrize("cmd", ["baselines", "train", "dataset", "reproduce"])
+@pytest.mark.parametrize("seed", ["-1", str(2**32)])
+def test_a_seed_out_of_range_names_the_option_and_its_range(tmp_path, cmd, seed):
+    _refused(_seed_args(cmd, tmp_path, seed), f"--seed = {seed}", "[0, 4294967295]")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.parquet"]  # no output folder or model
+
+
+@pytest.mark.parametrize(
+    "option,value", [("--frings-p-mm", "inf"), ("--frings-p-mm", "0"), ("--cpm-k", "inf"), ("--cpm-k", "nan")]
+)
+def test_baselines_wants_finite_positive_predictor_settings(tmp_path, option, value):
+    args = _seed_args("baselines", tmp_path, "0") + [option, value]
+    _refused(args, f"{option} = {value}", "must be a finite", "> 0")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.parquet"]

@@ -38,6 +38,10 @@ MAX_THREADS = 1024
 MAX_PLANES = 100_000
 MAX_HIDDEN = 4096
 
+#: The largest ``--seed`` (train, baselines, dataset, reproduce): numpy's and scikit-learn's seeds are
+#: 0 … 2**32 − 1, as a campaign design's ``seed`` (gravelbed.workflows.campaign.design).
+MAX_SEED = 2**32 - 1
+
 #: gravelbed.learn.features.DEFAULT_FRICTION and PROTOCOLS (not imported here: numpy; tests/test_layering.py
 #: keeps the copies equal): the packing factors of the shipped sample-level surrogate, shown in --help
 DEFAULT_FRICTION = 0.35
@@ -66,6 +70,14 @@ def model_argument(model: Path | None, no_model: bool) -> Any:
     if no_model:
         return None
     return model if model is not None else "shipped"
+
+
+def check_seed(seed: int) -> int:
+    """``--seed``, checked before anything runs: a whole number in [0, :data:`MAX_SEED`] (``-1`` gave numpy's
+    own "Seed must be between 0 and 2**32 - 1", or "expected non-negative integer", without the option)."""
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed = {seed}: must be a whole number in [0, {MAX_SEED}] (0 to 2**32 - 1)")
+    return seed
 
 
 # -- the surrogate ------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from ._app import app, err_console, guarded
 from ._app import out_console as console
-from ._options import MAX_HIDDEN, Friction, Layout, ModelFile, Protocol
+from ._options import MAX_HIDDEN, Friction, Layout, ModelFile, Protocol, check_seed
 
 #: gravelbed.learn.portable.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
@@ -76,6 +76,7 @@ def train_cmd(
 ):
     """Train the porosity FNN on a dataset (per-plane, the paper's Tables 5/6) or, with --campaign, the
     sample-level model on a DEM campaign (held-out skill by grain size distribution)."""
+    check_seed(seed)
     if (dataset is None) == (campaign is None):
         raise ValueError("give a DATASET (per-plane model) or --campaign TABLE|shipped (sample-level model)")
     if campaign is not None:
@@ -486,10 +487,14 @@ def baselines_cmd(
 
     from ..workflows.baselines import run_baselines
 
-    if not (cpm_k > 0):
-        raise ValueError(f"--cpm-k must be > 0, got {cpm_k}")
-    if not (frings_p_mm > 0):
-        raise ValueError(f"--frings-p-mm must be > 0 mm, got {frings_p_mm}")
+    # the options before the output folder is made (inf was accepted; -1 seeds failed inside numpy)
+    check_seed(seed)
+    if not (math.isfinite(cpm_k) and cpm_k > 0):
+        raise ValueError(
+            f"--cpm-k = {cpm_k:g}: must be a finite compaction index > 0 (CPM; poured {CPM_K_POURED:g})"
+        )
+    if not (math.isfinite(frings_p_mm) and frings_p_mm > 0):
+        raise ValueError(f"--frings-p-mm = {frings_p_mm:g}: must be a finite size > 0 mm (Frings' p)")
     table = run_baselines(
         dataset,
         output,

@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 
 from ._app import app, err_console, fail, guard
-from ._options import MAX_HIDDEN, MAX_PLANES, MAX_THREADS
+from ._options import MAX_HIDDEN, MAX_PLANES, MAX_THREADS, check_seed
 
 # the stage lines of gravelbed.workflows.reproduce, styled by their first character
 _STYLES = {"·": "dim", "▶": "bold", "✓": "green"}
@@ -64,6 +64,7 @@ def reproduce_cmd(
         from ..workflows.reproduce import SCALES, make_settings, reproduce, scenario_files
         from .progress import RichProgress
 
+        check_seed(seed)
         files = scenario_files(scale, examples)
         spec = SCALES[scale]
         st = make_settings(

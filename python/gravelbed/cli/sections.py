@@ -9,7 +9,7 @@ import typer
 
 from ..grains.classes import PAPER_CLASS_EDGES_MM
 from ._app import app, fail, fail_with, guarded
-from ._options import MAX_PLANES
+from ._options import MAX_PLANES, check_seed
 
 
 @app.command("sections")
@@ -107,6 +107,7 @@ def dataset_cmd(
     from ..io.load import load_snapshot
     from ..learn.datasets import build_datasets
 
+    check_seed(seed)
     try:
         b = [load_snapshot(f) for f in bridging]
         p = [load_snapshot(f) for f in percolation]
