@@ -117,3 +117,87 @@ def test_baselines_wants_finite_positive_predictor_settings(tmp_path, option, va
     args = _seed_args("baselines", tmp_path, "0") + [option, value]
     _refused(args, f"{option} = {value}", "must be a finite", "> 0")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d.parquet"]
+
+
+# -- no output folder before the input is valid ------------------------------------------------------------
+
+_TINY = """\
+[simulation]
+seed = 3
+threads = 1
+[container]
+kind = "box"
+size = [0.04, 0.04, 0.08]
+[[stages]]
+type = "insert"
+gsd = { kind = "uniform", d = 0.006 }
+count = 12
+[[stages]]
+type = "settle"
+max_time = 0.02
+"""
+
+
+def test_demo_with_too_many_grains_makes_no_folder(tmp_path):
+    from gravelbed.workflows.demo import run_demo
+
+    out = tmp_path / "demo"
+    _refused(["demo", "-o", str(out), "--grains", "200000000", "-q"], "--grains = 200000000", "100000000")
+    assert not out.exists()
+    with pytest.raises(ValueError, match="stages"):  # the domain call, without the CLI's check
+        run_demo(out, grains=200_000_000)
+    assert not out.exists()
+
+
+def test_reproduce_with_a_bad_examples_scenario_makes_no_folder(tmp_path):
+    from gravelbed.workflows.reproduce import SCALES
+
+    examples = tmp_path / "examples"
+    examples.mkdir()
+    for name in SCALES["small"].values():
+        if isinstance(name, str) and name.endswith(".toml"):
+            (examples / name).write_text("junk = \n")
+    out = tmp_path / "repro"
+    _refused(["reproduce", "-o", str(out), "--examples", str(examples), "-q"], "not valid TOML")
+    assert not out.exists()
+
+
+def test_baselines_with_a_bad_split_makes_no_folder(tmp_path):
+    from gravelbed.learn.toy import write_toy_dataset
+
+    data = tmp_path / "toy.parquet"
+    write_toy_dataset(data, classification=2, n_runs=3, planes=10, seed=1)
+    out = tmp_path / "bl"
+    _refused(["baselines", "--dataset", str(data), "-o", str(out), "--split", "nonsense"], "nonsense")
+    assert not out.exists()
+
+
+def test_output_path_drops_only_folders_that_do_not_exist(tmp_path, monkeypatch):
+    from gravelbed.io.paths import output_path
+
+    monkeypatch.chdir(tmp_path)
+    assert output_path("sub/../pack2") == Path("pack2")
+    assert output_path("a/b/../../c") == Path("c")
+    assert output_path("sub/..") == Path(".")
+    assert output_path("plain/out") == Path("plain/out")
+    (tmp_path / "real" / "deep").mkdir(parents=True)
+    (tmp_path / "link").symlink_to(tmp_path / "real" / "deep")
+    assert output_path("link/../x") == Path("link/../x")  # '..' of a link is not the folder before it
+    assert output_path("real/nope/../x") == Path("real/x")
+
+
+def test_pack_makes_no_folder_that_the_path_only_passes_through(tmp_path, monkeypatch):
+    from gravelbed import _dem
+
+    monkeypatch.chdir(tmp_path)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(_TINY)
+    # refused under the output lock (no checkpoint to resume): the folder the lock made goes again
+    _refused(["pack", str(scenario), "-o", "new", "--resume", "-q"], "no checkpoint to resume from")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    if not hasattr(_dem, "Simulation"):
+        pytest.skip("gravelbed._dem not built")
+    r = runner.invoke(app, ["pack", str(scenario), "-o", "sub/../pack2", "-q"])
+    assert r.exit_code == 0, (r.output, r.exception)
+    assert (tmp_path / "pack2" / "snapshot.h5").is_file()
+    assert not (tmp_path / "sub").exists()

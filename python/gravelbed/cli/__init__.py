@@ -27,7 +27,7 @@ def _interrupted_at_start() -> None:
 
 
 try:  # Ctrl-C while the libraries load: one line, not a traceback from inside an import
-    from ._app import app, main, one_line_summaries
+    from ._app import app, main, one_line_summaries, tidy_output_paths
 
     # the command groups, in the order `gravelbed --help` lists their commands
     # isort: off
@@ -36,6 +36,7 @@ try:  # Ctrl-C while the libraries load: one line, not a traceback from inside a
     # isort: on
 
     one_line_summaries()
+    tidy_output_paths()
 except KeyboardInterrupt:
     _interrupted_at_start()
 

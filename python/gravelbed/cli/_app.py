@@ -67,7 +67,7 @@ def fail_with(e: BaseException) -> NoReturn:
 
 
 #: Parameters of the commands that name what they write: every other path parameter is an input.
-OUTPUT_PARAMETERS = frozenset({"output", "outdir", "figure"})
+OUTPUT_PARAMETERS = frozenset({"output", "outdir", "figure", "json_out", "statistics", "plot", "csv"})
 
 
 def input_paths(params: dict[str, object]) -> list[Path]:
@@ -110,6 +110,30 @@ def guarded(cb: Callable[..., T]) -> Callable[..., T]:
     @functools.wraps(cb)
     def run(*args, **kwargs):
         return guard(lambda: cb(*args, **kwargs), inputs=input_paths(kwargs))
+
+    return run
+
+
+def tidy_output_paths() -> None:
+    """Give every command its output paths (:data:`OUTPUT_PARAMETERS`) through
+    :func:`gravelbed.io.paths.output_path`: ``-o sub/../pack2`` writes ``pack2`` and makes no folder
+    ``sub`` (it left an empty one behind)."""
+    groups = [app, *(g.typer_instance for g in app.registered_groups if g.typer_instance is not None)]
+    for group in groups:
+        for info in group.registered_commands:
+            if info.callback is not None:
+                info.callback = _with_tidy_outputs(info.callback)
+
+
+def _with_tidy_outputs(cb: Callable[..., T]) -> Callable[..., T]:
+    @functools.wraps(cb)
+    def run(*args, **kwargs):
+        from ..io.paths import output_path
+
+        for name in OUTPUT_PARAMETERS & kwargs.keys():
+            if isinstance(kwargs[name], Path):
+                kwargs[name] = output_path(kwargs[name])
+        return cb(*args, **kwargs)
 
     return run
 

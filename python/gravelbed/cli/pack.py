@@ -133,9 +133,12 @@ def demo(
 
     def go():
         from ..progress import NullProgress
+        from ..scenario import MAX_GRAINS
         from ..workflows.demo import run_demo
         from .progress import RichProgress
 
+        if grains > MAX_GRAINS:  # the scenario's limit, named as the option (and before the folder is made)
+            raise ValueError(f"--grains = {grains}: must be a number of grains in [50, {MAX_GRAINS}]")
         run_demo(
             outdir,
             threads=threads,

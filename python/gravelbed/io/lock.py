@@ -26,7 +26,7 @@ __all__ = ["LOCK_NAME", "OutputLockedError", "output_lock"]
 
 LOCK_NAME = ".gravelbed.lock"
 
-_held: dict[str, list] = {}  # resolved folder -> [fd, depth]
+_held: dict[str, list] = {}  # resolved folder -> [fd, depth, whether the lock made the folder]
 _mutex = threading.Lock()
 
 
@@ -44,8 +44,11 @@ def _holder(path: Path) -> str:
 
 @contextlib.contextmanager
 def output_lock(outdir: str | os.PathLike) -> Iterator[Path]:
-    """Hold the exclusive lock of ``outdir`` (created if missing) for the ``with`` block."""
+    """Hold the exclusive lock of ``outdir`` (created if missing) for the ``with`` block. A folder the lock
+    created is removed again when the block leaves nothing in it (a run refused under the lock, after the
+    engine or the checkpoint check: it left an empty output folder)."""
     out = Path(outdir)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     key = str(out.resolve())
     path = out / LOCK_NAME
@@ -55,7 +58,7 @@ def output_lock(outdir: str | os.PathLike) -> Iterator[Path]:
             fd = None
         else:
             fd = _acquire(path, out)
-            _held[key] = [fd, 1]
+            _held[key] = [fd, 1, created]
     try:
         yield path
     finally:
@@ -66,12 +69,19 @@ def output_lock(outdir: str | os.PathLike) -> Iterator[Path]:
                 del _held[key]
                 with contextlib.suppress(OSError):
                     os.unlink(path)
+                if entry[2]:
+                    with contextlib.suppress(OSError):  # not empty (the run wrote something): kept
+                        out.rmdir()
                 os.close(entry[0])
 
 
 def _acquire(path: Path, out: Path) -> int:
     for _ in range(20):  # the file may be unlinked by its releasing holder between our open and flock
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:  # the folder removed by a refused run that had made it: make it again
+            out.mkdir(parents=True, exist_ok=True)
+            continue
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

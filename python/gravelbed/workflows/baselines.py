@@ -39,13 +39,17 @@ def run_baselines(
     from ..plots.parity import parity_plot
 
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     if models and len(models) != len(datasets):
         raise ValueError(f"give one model per dataset ({len(datasets)}), got {len(models)}")
-    all_rows = []
-    for i, ds in enumerate(datasets):
-        rows, preds, y = compare(ds, models[i] if models else None, split=split, seed=seed, **kw)
-        all_rows.extend(rows)
+    # every dataset is read and scored before the folder is made or a file in it is replaced (a bad
+    # dataset or --split left an empty folder, or the parity plot of the datasets before it)
+    scored = [
+        compare(ds, models[i] if models else None, split=split, seed=seed, **kw)
+        for i, ds in enumerate(datasets)
+    ]
+    all_rows = [row for rows, _, _ in scored for row in rows]
+    outdir.mkdir(parents=True, exist_ok=True)
+    for ds, (_, preds, y) in zip(datasets, scored, strict=True):
         parity_plot(
             preds, y, outdir / f"parity_{Path(ds).stem}.png", title=f"{Path(ds).stem} — {split} split"
         )

@@ -180,7 +180,6 @@ def run_demo(
     from ..scenario import Scenario
 
     out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
     started = time.time() - 1.0  # file times have a coarse resolution on some file systems
     text = DEMO_SCENARIO if grains is None else DEMO_SCENARIO.replace("count = 2500", f"count = {grains}")
     scn = Scenario.from_toml_string(text, source="demo")
@@ -193,6 +192,7 @@ def run_demo(
         raise ValueError(
             f"{target}: exists and is not a demo scenario; refusing to overwrite it (give -o another folder)"
         )
+    out.mkdir(parents=True, exist_ok=True)  # only now: a refused grain count left an empty folder
     atomic_write_text(target, text)
     log(
         f"gravelbed demo: pouring {scn.stages[0].count} log-normal gravel grains into water "

@@ -450,7 +450,6 @@ def reproduce(
     if runs_dir is not None and not runs_dir.is_dir():
         raise FileNotFoundError(f"runs: {runs_dir} is not a folder")
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
     if log is None:
         log = _silent if quiet else _to_stderr
     pipe = Stages(outdir, log, progress_factory or NullProgress)
@@ -464,6 +463,8 @@ def reproduce(
         scns[regime] = scn
         sources[regime] = {"source": str(s) if not hasattr(s, "stages") else "<Scenario>"}
         sources[regime]["fingerprint"] = scn.fingerprint()
+    # the folder only once both scenarios are read and valid (a bad --examples file left an empty one)
+    outdir.mkdir(parents=True, exist_ok=True)
 
     dem = {r: _dem_stage(pipe, r, scns[r], runs_dir) for r in REGIMES}
     if last < 1:
