@@ -201,3 +201,34 @@ def test_pack_makes_no_folder_that_the_path_only_passes_through(tmp_path, monkey
     assert r.exit_code == 0, (r.output, r.exception)
     assert (tmp_path / "pack2" / "snapshot.h5").is_file()
     assert not (tmp_path / "sub").exists()
+
+
+# -- plot gsd --n / --planes --------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def profile(tmp_path_factory) -> Path:
+    from _snapshots import five_grain_snapshot
+
+    d = tmp_path_factory.mktemp("gsd")
+    p = d / "p.parquet"
+    r = runner.invoke(app, ["sections", str(five_grain_snapshot(d / "s.h5")), "-o", str(p), "--planes", "20"])
+    assert r.exit_code == 0, r.output
+    return p
+
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--n", "0"], ("--n = 0", "[1, 100000]")),
+        (["--n", "-5"], ("--n = -5", "[1, 100000]")),
+        (["--planes", "a,b"], ("--planes: 'a,b'", "plane indices")),
+        (["--planes", "3,99"], ("--planes: [99] outside 0..19", "p.parquet")),
+    ],
+)
+def test_plot_gsd_names_the_option_and_its_range(profile, tmp_path, args, words):
+    out = tmp_path / "g.png"
+    _refused(["plot", "gsd", str(profile), "-o", str(out), *args], *words)
+    assert not out.exists()
+    r = runner.invoke(app, ["plot", "gsd", str(profile), "-o", str(out), "--n", "3"])
+    assert r.exit_code == 0 and out.is_file(), r.output

@@ -155,7 +155,9 @@ def gsd_cmd(
     profile: Annotated[Path, typer.Argument(help="profile .parquet/.csv (or a classification-1 dataset)")],
     output: Annotated[Path, typer.Option("-o", "--output", help="figure .png/.pdf/.svg")],
     planes: Annotated[str | None, typer.Option("--planes", help="plane indices, comma separated")] = None,
-    n_curves: Annotated[int, typer.Option("--n", help="number of evenly spaced planes")] = 10,
+    n_curves: Annotated[
+        int, typer.Option("--n", help=f"number of evenly spaced planes (1-{MAX_PLANES})")
+    ] = 10,
     classify_by: Annotated[str | None, typer.Option("--classify-by", help="sphere | section")] = None,
     pdf: Annotated[bool, typer.Option("--pdf", help="also write a PDF")] = False,
 ):
@@ -163,9 +165,21 @@ def gsd_cmd(
     from ..plots.profiles import plot_gsd_curves, read_table
     from ..plots.save import save_figure
 
+    # the options before the table is read (--n 0 drew an empty figure; --n -5 and --planes a,b were
+    # numpy's and int()'s messages, without the option)
+    if not 1 <= n_curves <= MAX_PLANES:
+        raise ValueError(f"--n = {n_curves}: must be a number of planes in [1, {MAX_PLANES}]")
+    try:
+        pl = [int(v) for v in planes.split(",")] if planes else None
+    except ValueError:
+        raise ValueError(
+            f"--planes: {planes!r} must be plane indices (whole numbers from 0) separated by commas"
+        ) from None
     try:
         df = read_table(profile)
-        pl = [int(v) for v in planes.split(",")] if planes else None
+        bad = [k for k in pl or [] if not 0 <= k < len(df)]
+        if bad:
+            raise ValueError(f"--planes: {bad} outside 0..{len(df) - 1}, the planes of {profile}")
         fig = plot_gsd_curves(df, pl, n_curves=n_curves, classify_by=classify_by)
         out = save_figure(fig, output, pdf=pdf)
     except (ValueError, OSError, KeyError) as e:
