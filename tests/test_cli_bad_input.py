@@ -232,3 +232,21 @@ def test_plot_gsd_names_the_option_and_its_range(profile, tmp_path, args, words)
     assert not out.exists()
     r = runner.invoke(app, ["plot", "gsd", str(profile), "-o", str(out), "--n", "3"])
     assert r.exit_code == 0 and out.is_file(), r.output
+
+
+# -- numbers in messages: D50=16, never np.float64(16.0) ----------------------------------------------------
+
+
+def test_percentile_errors_print_plain_numbers(tmp_path):
+    import numpy as np
+
+    from gravelbed.grains.sample import GrainSizeSample
+
+    err = _refused(["predict", "--percentiles", "D10=16,D50=6"], "D10=16, D50=6")
+    assert "np." not in err and "float64" not in err
+    one = tmp_path / "one.csv"
+    one.write_text("sample,D16,D50,D84\nA,,16,\nB,1,5,20\n")  # sample A gives only its D50
+    err = _refused(["predict", "--sample", str(one)], "one.csv, sample 'A'", "got D50=16")
+    assert "{" not in err and "np." not in err
+    with pytest.raises(ValueError, match="got D50=16$"):
+        GrainSizeSample.from_percentiles({np.float64(50.0): np.float64(16.0)})

@@ -511,8 +511,9 @@ class GrainSizeSample:
             For fewer than two percentiles, p outside (0, 100), D_p not increasing with p, an unknown
             ``method``, or a fit without spread.
         """
-        if len(percentiles) < 2:
-            raise ValueError(f"percentiles: need at least 2 (e.g. D16 and D84), got {dict(percentiles)}")
+        if len(percentiles) < 2:  # numbers as D50=16, never their reprs ({np.float64(50.0): ...})
+            given = ", ".join(f"D{float(pk):g}={float(dk):g}" for pk, dk in percentiles.items()) or "none"
+            raise ValueError(f"percentiles: need at least 2 (e.g. D16 and D84), got {given}")
         p = _as_1d(list(percentiles.keys()), "percentiles (p)")
         d = _as_1d(list(percentiles.values()), "percentiles (D_p)")
         if np.any((p <= 0) | (p >= 100)):
