@@ -250,3 +250,52 @@ def test_percentile_errors_print_plain_numbers(tmp_path):
     assert "{" not in err and "np." not in err
     with pytest.raises(ValueError, match="got D50=16$"):
         GrainSizeSample.from_percentiles({np.float64(50.0): np.float64(16.0)})
+
+
+# -- a blank mass cell in a sieve table ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "table,where",
+    [
+        ("Sieve size (mm),Mass retained (g)\n16,10\n8,\n4,30\npan,5\n", "row 2 below the header (size 8 mm)"),
+        ("Sieve size (mm),Mass retained (g)\n16,10\n8,20\n4,30\npan,\n", "row 4 below the header (the pan)"),
+        ("sample,Sieve size (mm),Mass retained (g)\nA,16,10\nA,8,20\nB,16,5\nB,8,\n", "sample 'B'"),
+    ],
+)
+@pytest.mark.filterwarnings("ignore::gravelbed.grains.sample.GrainSizeWarning")
+def test_a_blank_mass_cell_is_refused_not_read_as_zero(tmp_path, table, where):
+    from gravelbed.io.samples import read_samples
+
+    sieve = tmp_path / "sieve.csv"
+    sieve.write_text(table)
+    with pytest.raises(ValueError, match="write 0"):
+        read_samples(sieve)
+    out = tmp_path / "out.csv"
+    _refused(["porosity", str(sieve), "-o", str(out)], "sieve.csv", "'Mass retained (g)'", where, "write 0")
+    assert not out.exists()
+
+
+@pytest.mark.filterwarnings("ignore::gravelbed.grains.sample.GrainSizeWarning")
+def test_a_zero_or_a_dash_is_an_empty_sieve(tmp_path):
+    from gravelbed.io.samples import read_samples
+
+    zero, dash = tmp_path / "zero.csv", tmp_path / "dash.csv"
+    zero.write_text("Sieve size (mm),Mass retained (g)\n16,10\n8,0\n4,30\npan,5\n")
+    dash.write_text("Sieve size (mm),Mass retained (g)\n16,10\n8,-\n4,30\npan,5\n")
+    (a,), (b,) = read_samples(zero), read_samples(dash)
+    assert list(a.fractions) == list(b.fractions) and a.fractions[-2] == 0.0
+
+
+def test_a_blank_mass_cell_of_a_workbook_is_refused(tmp_path):
+    openpyxl = pytest.importorskip("openpyxl")
+    from gravelbed.io.samples import read_samples
+
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    for row in (["Sieve size (mm)", "Mass retained (g)"], [16, 10], [8, None], [4, 30], ["pan", 5]):
+        ws.append(row)
+    path = tmp_path / "lab.xlsx"
+    wb.save(path)
+    with pytest.raises(ValueError, match=r"lab\.xlsx.*row 2 below the header \(size 8 mm\).*write 0"):
+        read_samples(path)

@@ -7,7 +7,8 @@ Layouts (``layout=`` / ``gravelbed porosity --layout``; ``auto`` detects them fr
   one column per sample (wide) or ``sample, size, mass`` rows (long). The pan is a row whose size cell
   is 0, a word such as ``pan``, ``receiver``, ``bottom pan``, ``Auffangschale``, or ``<0.063`` /
   ``Pan (<0.063 mm)``. A ``Total`` (``Sum``, ``Summe``, ``Gesamt``) row is checked against the sum of the
-  masses: a mismatch larger than :data:`TOTAL_REL_TOL` is an error naming both numbers.
+  masses: a mismatch larger than :data:`TOTAL_REL_TOL` is an error naming both numbers. A blank mass cell on
+  a sieve or pan row is an error naming the row and the column (write 0, or a dash, for an empty sieve).
 * ``finer``: a size column and the **% finer** (% passing; fractions 0–1 are accepted when no value
   exceeds 1), wide or long (``sample, size, finer``). A cumulative % *retained* column is taken as
   100 − % passing.

@@ -17,6 +17,9 @@ from .headers import classify_header
 
 HEADER_SEARCH_ROWS = 60
 
+#: a dash in a cell: nothing on this sieve (a mass of 0); otherwise an empty cell
+DASHES = ("-", "–", "—")
+
 
 def expand_paths(paths) -> list[Path]:
     """Paths with shell-style globs expanded (for shells that pass ``lab/*.xlsx`` unexpanded), in order,
@@ -90,15 +93,27 @@ def _raw_csv(p: Path) -> list[list[object]]:
     comma_decimal = delim != ","
     out: list[list[object]] = []
     for r in rows:
-        out.append([_cell(c, comma_decimal) for c in r])
+        out.append([_raw_cell(c, comma_decimal) for c in r])
     return out
 
 
 _NUM_RX = re.compile(r"^[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?$")
 
 
+def _is_dash(c) -> bool:
+    return isinstance(c, str) and c.strip().replace("\u00a0", " ") in DASHES
+
+
+def _raw_cell(c, comma_decimal: bool = True):
+    """A cell as the file gives it: :func:`_cell`, except that a dash stays a dash (``"-"``), so that a mass
+    column can tell a dash (nothing on the sieve) from a blank (not written). Rows and columns count a dash
+    as empty all the same (:func:`_nonempty`)."""
+    return "-" if _is_dash(c) else _cell(c, comma_decimal)
+
+
 def _cell(c, comma_decimal: bool = True):
-    """A CSV/XLSX cell: a float for a number (decimal comma accepted), None for blank, else the text."""
+    """A CSV/XLSX cell: a float for a number (decimal comma accepted), None for blank or a dash, else the
+    text."""
     if c is None:
         return None
     if isinstance(c, bool):
@@ -107,7 +122,7 @@ def _cell(c, comma_decimal: bool = True):
         x = float(c)
         return None if math.isnan(x) else x
     s = str(c).strip().replace("\u00a0", " ")
-    if not s or s in ("-", "–", "—"):  # a dash: nothing on this sieve
+    if not s or s in DASHES:  # blank, or a dash (a mass column tells the two apart: _raw_cell)
         return None
     t = s.replace(" ", "")
     if comma_decimal and re.match(r"^[+-]?\d*,\d+$", t):
@@ -149,7 +164,7 @@ def _raw_xlsx(p: Path, sheet) -> list[list[object]]:
             ws = wb[sheet]
         else:
             raise ValueError(f"{p}: no sheet {sheet!r}; the workbook has sheets {names}")
-        rows = [[_cell(c) for c in r] for r in ws.iter_rows(values_only=True)]
+        rows = [[_raw_cell(c) for c in r] for r in ws.iter_rows(values_only=True)]
     finally:
         wb.close()
     return rows
@@ -174,7 +189,7 @@ def _raw_rows(path, sheet) -> list[list[object]]:
 
 
 def _nonempty(r) -> list[int]:
-    return [j for j, c in enumerate(r) if c is not None]
+    return [j for j, c in enumerate(r) if c is not None and not _is_dash(c)]
 
 
 def _header_ok(r) -> bool:
@@ -241,11 +256,11 @@ def read_table(
         body.append(r)
     hdr = rows[h]
     width = max([len(hdr)] + [len(r) for r in body])
-    keep = [j for j in range(width) if any(j < len(r) and r[j] is not None for r in body)]
+    keep = [j for j in range(width) if any(j < len(r) and _nonempty([r[j]]) for r in body)]
     names = []
     for j in keep:
         c = hdr[j] if j < len(hdr) else None
-        if c is None:
+        if c is None or _is_dash(c):
             raise ValueError(f"{where}: column {j + 1} has values but no header in row {h + 1}")
         names.append(str(c if not isinstance(c, float) else f"{c:g}").strip())
     if not keep:

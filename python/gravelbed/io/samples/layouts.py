@@ -12,7 +12,7 @@ import warnings
 import numpy as np
 
 from ...grains.sample import FRACTION_SUM_TOL, GrainSizeSample, GrainSizeWarning
-from .files import _cell
+from .files import _cell, _is_dash
 from .headers import Header, _fold, _size_conv, classify_header
 
 LAYOUTS = ("auto", "sieve", "finer", "classes", "diameters", "percentiles")
@@ -142,8 +142,10 @@ def samples_from_frame(
     if layout not in LAYOUTS:
         raise ValueError(f"layout = {layout!r}: must be one of {', '.join(LAYOUTS)}")
     where = source or "table"
-    df = df.copy()
+    df = df.copy().reset_index(drop=True)  # row k of the table is index k (errors name rows)
     df.columns = [str(c).strip() for c in df.columns]
+    dashes = df.map(_is_dash)  # a dash is an empty cell, except in a column of masses (nothing on the sieve)
+    df = df.mask(dashes, None)
     dup = sorted({c for c in df.columns if list(df.columns).count(c) > 1})
     if dup:
         raise ValueError(f"{where}: column names must be unique, repeated: {dup}")
@@ -155,7 +157,7 @@ def samples_from_frame(
     elif layout == "classes":
         out = _classes(df, hs, where)
     else:
-        out = _curves(df, hs, where, layout, default_name)
+        out = _curves(df, hs, where, layout, default_name, dashes)
     if not out:
         raise ValueError(f"{where}: no samples found")
     names = [s.name for s in out]
@@ -215,7 +217,9 @@ def _value_columns(hs: list[Header], layout: str, where: str) -> tuple[list[Head
     return cols, False, notes
 
 
-def _curves(df, hs, where, layout, default_name) -> list[GrainSizeSample]:
+def _curves(df, hs, where, layout, default_name, dashes) -> list[GrainSizeSample]:
+    """Samples of a sieve, finer or diameters table; ``dashes``: where ``df`` had a dash (a mass column
+    reads a dash as nothing on the sieve and refuses a blank cell)."""
     size = _with(hs, "size")
     if not size:
         raise ValueError(
@@ -236,7 +240,8 @@ def _curves(df, hs, where, layout, default_name) -> list[GrainSizeSample]:
                 v = v * 1000.0
             elif vh.unit == "mg":
                 v = v * 1e-3
-            v0 = np.nan_to_num(v, nan=0.0)
+            _refuse_blank_masses(sub, v, s_num, is_pan, is_total, dashes, sh, vh, label)
+            v0 = np.nan_to_num(v, nan=0.0)  # the dashes: nothing on these sieves
             body = ~is_total
             if np.any(v0[body] < 0):
                 raise ValueError(f"{label}: masses retained must be ≥ 0, got {v0[body & (v0 < 0)].tolist()}")
@@ -279,6 +284,23 @@ def _curves(df, hs, where, layout, default_name) -> list[GrainSizeSample]:
             smp = dataclasses.replace(smp, notes=tuple(smp.notes) + tuple(notes))
         out.append(smp)
     return out
+
+
+def _refuse_blank_masses(sub, v, s_num, is_pan, is_total, dashes, sh, vh, label) -> None:
+    """A blank mass cell on a sieve (or the pan) row is an error naming the row and the column: a blank is
+    not a weighing, and it was read as 0 g without a word. A dash means nothing on the sieve (0 g)."""
+    dash = dashes.loc[sub.index, vh.name].to_numpy(dtype=bool)
+    blank = np.isnan(v) & ~dash & ~is_total & (is_pan | ~np.isnan(s_num))
+    if not blank.any():
+        return
+    i = int(np.flatnonzero(blank)[0])
+    size = sub[sh.name].tolist()[i]
+    unit = f" {sh.unit}" if sh.unit and isinstance(size, float) else ""
+    what = "the pan" if is_pan[i] else f"size {size:g}{unit}" if isinstance(size, float) else f"size {size}"
+    raise ValueError(
+        f"{label}, column {vh.name!r}: row {int(sub.index[i]) + 1} below the header ({what}) has no value: "
+        "a blank cell is not read as 0; write 0 (or a dash) for an empty sieve"
+    )
 
 
 PASSING_TOL = 1.0  # percentage points: labs print % passing to 0.1 or to whole percent
