@@ -6,6 +6,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -299,3 +300,30 @@ def test_a_blank_mass_cell_of_a_workbook_is_refused(tmp_path):
     wb.save(path)
     with pytest.raises(ValueError, match=r"lab\.xlsx.*row 2 below the header \(size 8 mm\).*write 0"):
         read_samples(path)
+
+
+# -- --level --------------------------------------------------------------------------------------------
+
+_SIEVE = "Sieve size (mm),Mass retained (g)\n16,10\n8,40\n4,30\n2,15\nPan,5\n"
+
+
+@pytest.mark.parametrize("level", ["0", "1", "-0.5", "16", "nan"])
+def test_an_interval_level_outside_0_1_names_the_option(tmp_path, level):
+    # 0 gave a zero-width interval and nan the calibrated level, silently; 16 a message without the option
+    sieve = tmp_path / "sieve.csv"
+    sieve.write_text(_SIEVE)
+    _refused(["predict", "--percentiles", "D16=2,D50=8,D84=16", "--level", level], "--level = ", "(0, 1)")
+    out = tmp_path / "p.csv"
+    _refused(["porosity", str(sieve), "-o", str(out), "--level", level], "--level = ", "(0, 1)")
+    html = tmp_path / "r.html"
+    _refused(["report", str(sieve), "-o", str(html), "--level", level], "--level = ", "(0, 1)")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sieve.csv"]
+
+
+def test_the_model_refuses_an_interval_level_outside_0_1():
+    from gravelbed.learn.portable import load_shipped_model
+
+    m = load_shipped_model()
+    for level in (0.0, 1.0, float("nan"), 16.0):
+        with pytest.raises(ValueError, match=r"an interval level must be in \(0, 1\)"):
+            m.interval_halfwidth(np.zeros(1), level=level, X=np.zeros((1, len(m.features))))

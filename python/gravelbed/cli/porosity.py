@@ -25,6 +25,7 @@ from ._options import (
     Sheet,
     SkipRows,
     Temperature,
+    check_level,
     model_argument,
 )
 
@@ -212,6 +213,7 @@ def porosity_cmd(
 
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
+        check_level(level)
         check_output(output)
         jpath = json_out if json_out is not None else output.with_suffix(".json")
         refuse_inputs([output, jpath, statistics])

@@ -23,6 +23,7 @@ from ._options import (
     Sheet,
     SkipRows,
     Temperature,
+    check_level,
     model_argument,
 )
 from .porosity import _model_setting
@@ -57,6 +58,8 @@ def report_cmd(
         from ..io.samples import expand_paths
         from ..workflows.report import build_report, write_report
         from ..workflows.sample_porosity import read_and_predict
+
+        check_level(level)
 
         if output.suffix.lower() not in (".html", ".htm"):
             raise ValueError(f"{output}: the report is an HTML page: name it .html")

@@ -539,6 +539,8 @@ class PortableModel:
         rescales q by the ratio of normal quantiles (an approximation, documented)."""
         if not self.interval:
             raise ValueError("this model carries no prediction interval")
+        if level is not None and not 0.0 < level < 1.0:
+            raise ValueError(f"level = {level:g}: an interval level must be in (0, 1), e.g. 0.9")
         q = float(self.interval["multiplier"])
         tau = float(self.interval["tau"])
         lv = float(self.interval["level"])
