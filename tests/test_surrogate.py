@@ -1,6 +1,7 @@
 """The porosity FNN surrogate: accuracy on a known function, portability, guards, errors, CLI."""
 
 import json
+import re
 import subprocess
 import sys
 import warnings
@@ -157,8 +158,14 @@ def test_fraction_tolerance_is_accepted(fitted):
 
 
 def test_out_of_training_range_warns(fitted):
-    with pytest.warns(OutOfTrainingRangeWarning, match="outside the training range"):
+    with pytest.warns(OutOfTrainingRangeWarning, match="outside the training range") as rec:
         predict_porosity(fitted, np.array([[0.5, 0.99, 0.01]]))  # location 0.5 m, never trained on
+    # the inputs out of range with what was asked and what was trained on, 4 digits (not every
+    # input's 17-digit training extremes)
+    (msg,) = [str(w.message) for w in rec if issubclass(w.category, OutOfTrainingRangeWarning)]
+    lo, hi = fitted.train_min_[0], fitted.train_max_[0]
+    assert f"location 0.5..0.5 (trained on {lo:.4g}..{hi:.4g})" in msg, msg
+    assert not re.search(r"\d\.\d{6,}", msg), msg
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         mid = (fitted.train_min_ + fitted.train_max_) / 2

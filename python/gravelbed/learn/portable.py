@@ -292,11 +292,16 @@ class PortableModel:
             tol = self._range_tol()
             lo = stats[0] < self.train_min - tol
             hi = stats[1] > self.train_max + tol
-            names = [f for f, a, b in zip(self.features, lo, hi, strict=True) if a or b]
+            out = [
+                f"{f} {s_lo:.4g}..{s_hi:.4g} (trained on {t_lo:.4g}..{t_hi:.4g})"
+                for f, a, b, s_lo, s_hi, t_lo, t_hi in zip(
+                    self.features, lo, hi, stats[0], stats[1], self.train_min, self.train_max, strict=True
+                )
+                if a or b
+            ]
             warnings.warn(
-                f"{n_out} of {n} input rows lie outside the training range "
-                f"(in {names}); the surrogate only holds inside it "
-                f"(min {self.train_min.tolist()}, max {self.train_max.tolist()})",
+                f"{n_out} of {n} input rows lie outside the training range, in {'; '.join(out)}; "
+                "the surrogate only holds inside it",
                 OutOfTrainingRangeWarning,
                 stacklevel=stacklevel,
             )
