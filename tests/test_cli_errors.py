@@ -133,6 +133,47 @@ def test_help_still_works_in_a_subprocess():
     assert r.returncode == 0 and "pack" in r.stdout
 
 
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (
+            ["pack", "s.toml", "-o", "out", "--threads", "5000"],
+            "'--threads': Input should be less than or equal to 1024",
+        ),
+        (["sections", "s.h5", "--planes", "abc"], "'--planes': Input should be a valid integer"),
+        (["pack"], "Missing argument 'scenario'"),
+        (["nosuch"], "No such command 'nosuch'"),
+        (["info", "s.h5", "--no-such-option"], "No such option: --no-such-option"),
+    ],
+)
+def test_command_line_errors_are_one_line_on_stderr_exit_2(tmp_path, args, words):
+    # typer's own parsing errors (ranges, types, missing or unknown names) printed a usage line, a hint and
+    # an error box; the console script now gives them the one line of every other user error
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    r = subprocess.run(
+        [sys.executable, "-m", "gravelbed.cli", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    err = r.stderr.strip()
+    assert r.returncode == 2 and r.stdout == "", (args, r.stdout, err)
+    assert "Traceback" not in err and len(err.splitlines()) == 1, (args, err)
+    assert err.startswith("error: ") and words in err and "--help)" in err, (args, err)
+    assert list(tmp_path.iterdir()) == [], args
+
+
+def test_no_arguments_still_print_the_help():
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "python"))
+    r = subprocess.run(
+        [sys.executable, "-m", "gravelbed.cli"], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert r.returncode == 2 and r.stdout.count("Usage:") == 1 and "pack" in r.stdout, r.stdout
+    assert r.stderr == ""
+
+
 @pytest.mark.parametrize("cmd", ["train", "baselines"])
 def test_plugin_commands_are_guarded(tmp_path, cmd):
     bad = tmp_path / "d.parquet"

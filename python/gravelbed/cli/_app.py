@@ -21,7 +21,52 @@ __all__ = ["app", "err_console", "out_console", "fail", "fail_with", "guard", "g
 
 T = TypeVar("T")
 
-app = typer.Typer(
+
+def _command_line_errors() -> tuple[type[Exception], ...]:
+    """The exception classes of typer's command-line parsing: its own (``typer.TyperException``, the base of
+    the click it vendors since 0.20-ish) and click's (older typer, which used the installed click)."""
+    found: list[type[Exception]] = []
+    if hasattr(typer, "TyperException"):
+        found.append(typer.TyperException)
+    try:
+        import click
+    except ImportError:  # pragma: no cover - typer without click
+        pass
+    else:
+        found.append(click.ClickException)
+    return tuple(found)
+
+
+class _OneLineTyper(typer.Typer):
+    """The typer app whose own errors on the command line (a value outside an option's range, a value of the
+    wrong type, a missing argument, an unknown option or command) leave as one line on stderr with exit
+    status 2, as every other user error does, instead of click's usage line, hint and error box. ``gravelbed``
+    (or a command group) alone still prints its help; a caller that passes ``standalone_mode`` gets typer's
+    own behaviour."""
+
+    def __call__(self, *args, **kwargs):
+        if "standalone_mode" in kwargs:
+            return super().__call__(*args, **kwargs)
+        try:
+            rv = super().__call__(*args, standalone_mode=False, **kwargs)
+        except typer.Abort:
+            err_console.print("[bold red]error:[/] interrupted", highlight=False)
+            raise SystemExit(2) from None
+        except _command_line_errors() as e:
+            if type(e).__name__ == "NoArgsIsHelpError":  # no arguments: typer has printed the help page
+                raise SystemExit(getattr(e, "exit_code", 2)) from None
+            ctx = getattr(e, "ctx", None)
+            where = f" (see {ctx.command_path} --help)" if ctx is not None else ""
+            err_console.print(
+                f"[bold red]error:[/] {escape(e.format_message())}{escape(where)}",
+                highlight=False,
+                soft_wrap=True,
+            )
+            raise SystemExit(getattr(e, "exit_code", 2)) from None
+        raise SystemExit(rv if isinstance(rv, int) else 0)
+
+
+app = _OneLineTyper(
     name="gravelbed",
     help="Porosity of gravel beds: DEM packing, cross-sections and a fast surrogate.",
     no_args_is_help=True,
