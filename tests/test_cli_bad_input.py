@@ -327,3 +327,23 @@ def test_the_model_refuses_an_interval_level_outside_0_1():
     for level in (0.0, 1.0, float("nan"), 16.0):
         with pytest.raises(ValueError, match=r"an interval level must be in \(0, 1\)"):
             m.interval_halfwidth(np.zeros(1), level=level, X=np.zeros((1, len(m.features))))
+
+
+@pytest.mark.parametrize(
+    "text,where,words",
+    [
+        (
+            _HEAD.replace("NUMBER OF ATOMS", "NUMBER OF GRAINS") + _BOX + _ATOMS,
+            "in.dump:3",
+            "ITEM: NUMBER OF ATOMS",
+        ),
+        (_HEAD + _BOX.replace("BOX BOUNDS", "BOX") + _ATOMS, "in.dump:5", "ITEM: BOX BOUNDS"),
+        (_HEAD + _BOX + _ATOMS.replace("ITEM: ATOMS", "ITEM: GRAINS"), "in.dump:9", "ITEM: ATOMS"),
+    ],
+)
+def test_import_names_the_dump_header_line_it_expected(tmp_path, text, where, words):
+    # these specific messages were replaced by "truncated or malformed dump header" (they are ValueErrors)
+    dump = _dump(tmp_path, text)
+    out = tmp_path / "s.h5"
+    _refused(["import", str(dump), "-o", str(out)], where, f"expected '{words}")
+    assert not out.exists()

@@ -85,6 +85,8 @@ def _read_frames(path: Path):
             head = lines[i + 8]
             if not head.startswith("ITEM: ATOMS"):
                 raise SnapshotError(f"{path}:{i + 9}: expected 'ITEM: ATOMS ...'")
+        except SnapshotError:  # a ValueError too: its own line and reason, not the generic one below
+            raise
         except (IndexError, ValueError):
             raise SnapshotError(f"{path}:{i + 1}: truncated or malformed dump header") from None
         if {"xy", "xz", "yz"} & set(flags):  # the tilt would be lost: refused, not read as a box
