@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenarios import TWELVE_GRAINS_TOML
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
@@ -122,22 +123,6 @@ def test_baselines_wants_finite_positive_predictor_settings(tmp_path, option, va
 
 # -- no output folder before the input is valid ------------------------------------------------------------
 
-_TINY = """\
-[simulation]
-seed = 3
-threads = 1
-[container]
-kind = "box"
-size = [0.04, 0.04, 0.08]
-[[stages]]
-type = "insert"
-gsd = { kind = "uniform", d = 0.006 }
-count = 12
-[[stages]]
-type = "settle"
-max_time = 0.02
-"""
-
 
 def test_demo_with_too_many_grains_makes_no_folder(tmp_path):
     from gravelbed.workflows.demo import run_demo
@@ -192,7 +177,7 @@ def test_pack_makes_no_folder_that_the_path_only_passes_through(tmp_path, monkey
 
     monkeypatch.chdir(tmp_path)
     scenario = tmp_path / "s.toml"
-    scenario.write_text(_TINY)
+    scenario.write_text(TWELVE_GRAINS_TOML)
     # refused under the output lock (no checkpoint to resume): the folder the lock made goes again
     _refused(["pack", str(scenario), "-o", "new", "--resume", "-q"], "no checkpoint to resume from")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

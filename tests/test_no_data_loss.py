@@ -24,11 +24,11 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _scenarios import TWELVE_GRAINS_TOML
 from typer.testing import CliRunner
 
 from gravelbed.cli import app
@@ -44,23 +44,7 @@ needs_engine = pytest.mark.skipif(not hasattr(dem, "Simulation"), reason="gravel
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[1]
 
-TOML = textwrap.dedent(
-    """\
-    [simulation]
-    seed = 3
-    threads = 1
-    [container]
-    kind = "box"
-    size = [0.04, 0.04, 0.08]
-    [[stages]]
-    type = "insert"
-    gsd = { kind = "uniform", d = 0.006 }
-    count = 12
-    [[stages]]
-    type = "settle"
-    max_time = 0.02
-    """
-)
+TOML = TWELVE_GRAINS_TOML
 
 
 def _scenario_file(tmp_path, text=TOML, name="s.toml") -> Path:

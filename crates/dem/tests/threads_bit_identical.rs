@@ -3,7 +3,7 @@
 //! order-independent (max / integer sums). Tolerance: exact equality of every f64 bit.
 mod common;
 use common::*;
-use gravelbed_dem::{Container, Region, RollingModel, Simulation, Vibration};
+use gravelbed_dem::{Container, Region, RollingModel, Simulation};
 
 fn run(threads: usize, rolling: RollingModel) -> Vec<u8> {
     let mut cfg = config(material(0.4, 0.35), 3e-5);
@@ -31,15 +31,7 @@ fn run(threads: usize, rolling: RollingModel) -> Vec<u8> {
     };
     sim.insert_random(&radii, &vec![0; n], &region, 2000, [0.0; 3])
         .unwrap();
-    let pool = pool(threads);
-    pool.install(|| sim.run(300)).unwrap();
-    sim.set_vibration(Some(Vibration {
-        axis: [0.0, 0.0, 1.0],
-        amplitude: 0.001,
-        period: 0.06,
-    }));
-    pool.install(|| sim.run(300)).unwrap();
-    sim.checkpoint()
+    pour_then_vibrate(&mut sim, threads, 300, 300)
 }
 
 #[test]

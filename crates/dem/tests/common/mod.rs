@@ -1,7 +1,7 @@
 //! Shared helpers of the physics tests.
 #![allow(dead_code)]
 
-use gravelbed_dem::{Container, MaterialParams, RollingModel, SimConfig};
+use gravelbed_dem::{Container, MaterialParams, RollingModel, SimConfig, Simulation, Vibration};
 
 /// Table-1 gravel: E 5e6 Pa, nu 0.45, mu 0.35, e 0.4, rho 2350.
 pub fn gravel() -> MaterialParams {
@@ -53,6 +53,25 @@ pub fn pool(threads: usize) -> rayon::ThreadPool {
         .num_threads(threads)
         .build()
         .unwrap()
+}
+
+/// Runs `sim` for `pour_steps` on `threads` threads, then with the walls vibrating along z (1 mm,
+/// 0.06 s) for `vibrate_steps`, and returns its checkpoint: the run of the bit-identity tests.
+pub fn pour_then_vibrate(
+    sim: &mut Simulation,
+    threads: usize,
+    pour_steps: u64,
+    vibrate_steps: u64,
+) -> Vec<u8> {
+    let pool = pool(threads);
+    pool.install(|| sim.run(pour_steps)).unwrap();
+    sim.set_vibration(Some(Vibration {
+        axis: [0.0, 0.0, 1.0],
+        amplitude: 0.001,
+        period: 0.06,
+    }));
+    pool.install(|| sim.run(vibrate_steps)).unwrap();
+    sim.checkpoint()
 }
 
 /// A box container with the given periodic axes.
