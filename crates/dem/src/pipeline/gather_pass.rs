@@ -410,7 +410,8 @@ impl GatherPass<'_> {
         // many untouched pairs cost no scattered 48 B load. Dense: every pair's force is
         // stored (half the listed pairs touch, in no pattern), read directly.
         let zero = pair_touch.len();
-        debug_assert!(!dilute || pair_out.len() == zero + 1);
+        // what the unchecked reads below rely on (once a block)
+        assert!(!dilute || (pair_out.len() == zero + 1 && zero == rev_pairs.len()));
         let entries = &rev_pairs[rev_off[0]..rev_off[m]];
         if dilute {
             for &[kp, j] in entries {
