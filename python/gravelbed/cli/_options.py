@@ -80,14 +80,6 @@ def check_seed(seed: int) -> int:
     return seed
 
 
-def check_level(level: float | None) -> float | None:
-    """``--level``, checked before anything runs: an interval level strictly between 0 and 1 (0 gave a
-    zero-width interval and NaN the calibrated level, both silently; 16 a message without the option)."""
-    if level is not None and not 0.0 < level < 1.0:
-        raise ValueError(f"--level = {level:g}: must be an interval level in (0, 1), e.g. 0.9")
-    return level
-
-
 # -- the surrogate ------------------------------------------------------------------------------
 ModelFile = Annotated[Path | None, typer.Option("--model", help=MODEL_HELP)]
 NoModel = Annotated[bool, typer.Option("--no-model", help=NO_MODEL_HELP)]

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from ._app import app, err_console, guarded
 from ._app import out_console as console
-from ._options import MAX_HIDDEN, Friction, Layout, ModelFile, Protocol, check_level, check_seed
+from ._options import MAX_HIDDEN, Friction, Layout, ModelFile, Protocol, check_seed
 
 #: gravelbed.learn.portable.IN_PACKING (not imported here: numpy; tests/test_layering.py keeps the two equal)
 IN_PACKING = "in-packing"
@@ -343,9 +343,9 @@ def predict_cmd(
     level: float | None = typer.Option(None, "--level", help="interval level (default: the calibrated one)"),  # noqa: B008
 ):
     """Predict the porosity of one grain-size sample (the shipped sample-level model) or composition."""
-    from ..learn.portable import load_model, load_shipped_model
+    from ..learn.portable import check_interval_level, load_model, load_shipped_model
 
-    check_level(level)
+    check_interval_level(level, "--level")
     m = load_model(model) if model is not None else load_shipped_model()
     if m.kind == "sample":
         _predict_sample(m, model, sample, percentiles, layout.value, friction, protocol, fractions, location,

@@ -25,7 +25,6 @@ from ._options import (
     Sheet,
     SkipRows,
     Temperature,
-    check_level,
     model_argument,
 )
 
@@ -209,11 +208,12 @@ def porosity_cmd(
         from ..grains.predictors import FRINGS_P_READINGS_MM
         from ..io.atomic import refuse_inputs
         from ..io.samples import expand_paths
+        from ..learn.portable import check_interval_level
         from ..workflows.sample_porosity import check_output, read_and_predict, write_results
 
         frings = tuple(frings_p_mm) if frings_p_mm else FRINGS_P_READINGS_MM
 
-        check_level(level)
+        check_interval_level(level, "--level")
         check_output(output)
         jpath = json_out if json_out is not None else output.with_suffix(".json")
         refuse_inputs([output, jpath, statistics])

@@ -23,7 +23,6 @@ from ._options import (
     Sheet,
     SkipRows,
     Temperature,
-    check_level,
     model_argument,
 )
 from .porosity import _model_setting
@@ -56,10 +55,11 @@ def report_cmd(
 
     def go():
         from ..io.samples import expand_paths
+        from ..learn.portable import check_interval_level
         from ..workflows.report import build_report, write_report
         from ..workflows.sample_porosity import read_and_predict
 
-        check_level(level)
+        check_interval_level(level, "--level")
 
         if output.suffix.lower() not in (".html", ".htm"):
             raise ValueError(f"{output}: the report is an HTML page: name it .html")

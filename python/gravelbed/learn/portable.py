@@ -544,8 +544,7 @@ class PortableModel:
         rescales q by the ratio of normal quantiles (an approximation, documented)."""
         if not self.interval:
             raise ValueError("this model carries no prediction interval")
-        if level is not None and not 0.0 < level < 1.0:
-            raise ValueError(f"level = {level:g}: an interval level must be in (0, 1), e.g. 0.9")
+        check_interval_level(level)
         q = float(self.interval["multiplier"])
         tau = float(self.interval["tau"])
         lv = float(self.interval["level"])
@@ -560,6 +559,15 @@ class PortableModel:
         if inside is not None:
             sigma = np.where(inside, sigma, np.exp(float(scale["max"])))
         return q * (sigma + tau)
+
+
+def check_interval_level(level: float | None, name: str = "level") -> float | None:
+    """``level`` (None: the model's calibrated one), refused unless strictly between 0 and 1: 0 gave a
+    zero-width interval and NaN the calibrated level, both silently. ``name`` is what the message calls it
+    (the argument, or the CLI's ``--level``, which checks it before any file is read)."""
+    if level is not None and not 0.0 < level < 1.0:
+        raise ValueError(f"{name} = {level:g}: an interval level must be in (0, 1), e.g. 0.9")
+    return level
 
 
 def error_scale(scale: dict[str, Any], X: np.ndarray) -> np.ndarray:
