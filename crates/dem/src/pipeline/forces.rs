@@ -304,6 +304,7 @@ impl Simulation {
                 self.disp_bound + (dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2]).sqrt()
             },
             avx2: avx2_available(),
+            wall_lanes: !self.scalar_walls && super::gather_walls::on_lanes(settings.rolling),
             fused,
             dt: self.s.cfg.dt,
             x_build: &self.s.x_build,

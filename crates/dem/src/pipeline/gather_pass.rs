@@ -1,15 +1,12 @@
 //! The per-particle pass: body forces and drag, the pair forces gathered in a fixed order, the
-//! walls, the second half kick with the state check, and (fused) the next step's first half
-//! kick and drift.
+//! walls (their contacts: [`super::gather_walls`]), the second half kick with the state check,
+//! and (fused) the next step's first half kick and drift.
 
-use super::checks::contact_severity;
 use super::forces::Worst;
+use super::gather_walls;
 use super::pair_pass::PairForce;
 use super::sub;
-use crate::config::RollingModel;
-use crate::contact::{
-    self, ContactHistory, ContactInput, ContactSettings, Sphere, ROLL_CDT, ROLL_EPSD, ROLL_NONE,
-};
+use crate::contact::{ContactHistory, ContactSettings};
 use crate::fluid;
 use crate::integrate::Top2;
 use crate::material::MaterialTable;
@@ -68,6 +65,8 @@ pub(super) struct GatherPass<'a> {
     ///
     /// [`PairPass::avx2`]: super::pair_pass::PairPass::avx2
     pub(super) avx2: bool,
+    /// Evaluate the wall contacts four at a time ([`gather_walls`]; not with epsd).
+    pub(super) wall_lanes: bool,
     /// Also do the first half kick and drift of the next step (into the `next` buffers,
     /// leaving v and omega of this step untouched: [`Simulation::compute_forces`]).
     ///
@@ -150,161 +149,6 @@ impl GatherPass<'_> {
         self.block_dispatch(b, fb, tb, whb, mb, vb, wb, nx)
     }
 
-    /// Wall contacts of particle i (x in the wall rest frame): forces and torques added to
-    /// `fa`, `ta`, histories `wh` and the history mask updated; returns (largest overlap /
-    /// radius, touching walls) when it touches a wall. Only the walls with a bit in `cand` are
-    /// visited (the others neither touch nor hold a history: nothing to do for them).
-    ///
-    /// Dispatches to a copy monomorphised on the rolling model and the history switch, in an
-    /// AVX2 build when the CPU has it (as the pair pass): the wall law was a plain SSE2
-    /// function with run-time model branches, ~440 instructions per wall contact against
-    /// ~290 per pair contact, and 16 % of a settled 1000-grain bed. Same operations in the
-    /// same order, hence the same bits.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn walls_of(
-        &self,
-        xr: [f64; 3],
-        ri: f64,
-        mi: f64,
-        mati: u32,
-        v_i: [f64; 3],
-        w_i: [f64; 3],
-        wh: &mut [ContactHistory],
-        mask: &mut u8,
-        fa: &mut [f64; 3],
-        ta: &mut [f64; 3],
-        cand: u8,
-    ) -> Option<(f64, f64, usize)> {
-        macro_rules! go {
-            ($r:ident, $u:literal) => {{
-                #[cfg(target_arch = "x86_64")]
-                if self.avx2 {
-                    // SAFETY: AVX2 presence was checked at run time (avx2_available).
-                    return unsafe {
-                        self.walls_avx2::<$r, $u>(
-                            xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand,
-                        )
-                    };
-                }
-                self.walls_plain::<$r, $u>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
-            }};
-        }
-        match (self.settings.rolling, self.settings.update_history) {
-            (RollingModel::None, true) => go!(ROLL_NONE, true),
-            (RollingModel::None, false) => go!(ROLL_NONE, false),
-            (RollingModel::Cdt, true) => go!(ROLL_CDT, true),
-            (RollingModel::Cdt, false) => go!(ROLL_CDT, false),
-            (RollingModel::Epsd, true) => go!(ROLL_EPSD, true),
-            (RollingModel::Epsd, false) => go!(ROLL_EPSD, false),
-        }
-    }
-
-    #[inline(never)]
-    #[allow(clippy::too_many_arguments)]
-    fn walls_plain<const ROLL: u8, const UPDATE: bool>(
-        &self,
-        xr: [f64; 3],
-        ri: f64,
-        mi: f64,
-        mati: u32,
-        v_i: [f64; 3],
-        w_i: [f64; 3],
-        wh: &mut [ContactHistory],
-        mask: &mut u8,
-        fa: &mut [f64; 3],
-        ta: &mut [f64; 3],
-        cand: u8,
-    ) -> Option<(f64, f64, usize)> {
-        self.walls_impl::<ROLL, UPDATE>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[inline(never)]
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn walls_avx2<const ROLL: u8, const UPDATE: bool>(
-        &self,
-        xr: [f64; 3],
-        ri: f64,
-        mi: f64,
-        mati: u32,
-        v_i: [f64; 3],
-        w_i: [f64; 3],
-        wh: &mut [ContactHistory],
-        mask: &mut u8,
-        fa: &mut [f64; 3],
-        ta: &mut [f64; 3],
-        cand: u8,
-    ) -> Option<(f64, f64, usize)> {
-        self.walls_impl::<ROLL, UPDATE>(xr, ri, mi, mati, v_i, w_i, wh, mask, fa, ta, cand)
-    }
-
-    /// ROLL: [`ROLL_NONE`], [`ROLL_CDT`] or [`ROLL_EPSD`] (must match `settings`); UPDATE = settings.update_history.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn walls_impl<const ROLL: u8, const UPDATE: bool>(
-        &self,
-        xr: [f64; 3],
-        ri: f64,
-        mi: f64,
-        mati: u32,
-        v_i: [f64; 3],
-        w_i: [f64; 3],
-        wh: &mut [ContactHistory],
-        mask: &mut u8,
-        fa: &mut [f64; 3],
-        ta: &mut [f64; 3],
-        cand: u8,
-    ) -> Option<(f64, f64, usize)> {
-        let mut touching = 0usize;
-        let mut worst = 0.0f64;
-        let mut worst_sev = 0.0f64;
-        // only the candidate walls, in wall order (the order of the force sums): a loop over
-        // all walls tested each bit (~12 instructions per wall, ~60 per visited grain of a box)
-        let mut rest = cand;
-        while rest != 0 {
-            let wk = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let (Some(w), Some(h)) = (self.walls.get(wk), wh.get_mut(wk)) else {
-                break; // bits past the last wall (cand = u8::MAX for a non-box container)
-            };
-            let bit = 1u8 << wk;
-            match w.contact(xr, ri) {
-                None => {
-                    if *mask & bit != 0 {
-                        *h = ContactHistory::default();
-                        *mask &= !bit;
-                    }
-                }
-                Some((en, delta)) => {
-                    *mask |= bit;
-                    let si = Sphere {
-                        r: ri,
-                        m: mi,
-                        v: v_i,
-                        w: w_i,
-                    };
-                    let input = ContactInput::wall(en, delta, &si, self.wall_vel);
-                    let pc = self.table.get(mati, self.wm);
-                    let settings = self.settings.fixed::<ROLL, UPDATE>();
-                    let o = contact::evaluate(pc, &settings, &input, &mut h.shear, &mut h.roll);
-                    for d in 0..3 {
-                        fa[d] += o.force_i[d];
-                        ta[d] += o.torque_i[d];
-                    }
-                    touching += 1;
-                    let inv_r = 1.0 / ri;
-                    worst = worst.max(delta * inv_r);
-                    let vr = input.vr;
-                    let vn = vr[0] * en[0] + vr[1] * en[1] + vr[2] * en[2];
-                    worst_sev = worst_sev.max(contact_severity(vn, inv_r, self.settings.dt));
-                }
-            }
-        }
-        (touching > 0).then_some((worst, worst_sev, touching))
-    }
-
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn block_impl<const PER: bool>(
@@ -376,6 +220,9 @@ impl GatherPass<'_> {
         let mut far_of = [false; GATHER_BLOCK];
         // forces without the walls: own pairs, body forces, drag
         for k in 0..m {
+            // the wall histories this grain held at the last evaluation (240 B a grain in a
+            // box, mostly not in cache): fetched now, read by the wall loop below
+            gather_walls::prefetch_histories(mb[k], &whb[k * nwb..(k + 1) * nwb]);
             let (fi, ti) = (&mut fb[k], &mut tb[k]);
             let (ri, mi, mati) = (rs[k], ms[k], mats[k]);
             // own pairs were summed by the pair pass (rows with partners only; +0.0 otherwise,
@@ -440,38 +287,81 @@ impl GatherPass<'_> {
             }
         }
         // then the walls, added last as before (a loop of its own: with the wall call in the
-        // force loop, the force sums lived on the stack for every grain)
-        for k in 0..m {
-            let wmask = &mut mb[k];
-            let mut mask = *wmask;
-            // far from every wall since the last list build and no wall history: no wall work
-            let far = mask == 0 && gaps.is_some_and(|gp| gp[k] > gap_margin);
-            far_of[k] = far;
-            if far {
-                continue;
-            }
-            let (xi, ri) = (xs[k], rs[k]);
-            let xr = sub(xi, off);
-            // walls to visit: those touching now or holding a history (a box: exact plane
-            // pre-test, the same operations as the contact test; other containers: all)
-            let cand = match planes {
-                Some(pl) => crate::walls::planes_touching(pl, xr, ri) | mask,
-                None => u8::MAX,
+        // force loop, the force sums lived on the stack for every grain); without epsd the
+        // touching walls are queued and evaluated four at a time (gather_walls), else one by
+        // one with the scalar law
+        let lanes = self.wall_lanes;
+        {
+            // SAFETY: see gather_walls::thread_queue; this block holds the queue only here, and
+            // nothing in it recurses into the gather pass or yields to rayon.
+            let q = unsafe { gather_walls::thread_queue() };
+            let inp = gather_walls::WallInputs {
+                radius: rs,
+                mass: ms,
+                material: mats,
+                v: &vb[..],
+                omega: &wb[..],
+                table: self.table,
+                wall_material: self.wm,
+                wall_vel: self.wall_vel,
+                limit_force: self.settings.limit_force,
+                dt: self.settings.dt,
+                lo,
             };
-            if cand != 0 {
-                let i = lo + k;
+            let (rolling, update) = (self.settings.rolling, self.settings.update_history);
+            for k in 0..m {
+                let wmask = &mut mb[k];
+                let mut mask = *wmask;
+                // far from every wall since the last list build and no wall history: no wall work
+                let far = mask == 0 && gaps.is_some_and(|gp| gp[k] > gap_margin);
+                far_of[k] = far;
+                if far {
+                    continue;
+                }
+                let (xi, ri) = (xs[k], rs[k]);
+                let xr = sub(xi, off);
+                // walls to visit: those touching now or holding a history (a box: exact plane
+                // pre-test, the same operations as the contact test; other containers: all)
+                let cand = match planes {
+                    Some(pl) => crate::walls::planes_touching(pl, xr, ri) | mask,
+                    None => u8::MAX,
+                };
+                if cand == 0 {
+                    continue;
+                }
+                let wh = &mut whb[k * nwb..(k + 1) * nwb];
+                if lanes {
+                    self.queue_walls(q, k, nwb, xr, ri, wh, &mut mask, cand);
+                    *wmask = mask;
+                    if q.nearly_full() {
+                        let mut out = gather_walls::WallSums {
+                            f: &mut fb[..],
+                            torque: &mut tb[..],
+                            hist: &mut whb[..],
+                            worst: &mut worst,
+                        };
+                        nwc += q.flush(&inp, &mut out, rolling, update, self.avx2);
+                    }
+                    continue;
+                }
                 // out of line: inlined, the wall contact law made the compiler spill the
                 // whole per-particle loop to the stack (~2x its instructions for every grain)
-                let wh = &mut whb[k * nwb..(k + 1) * nwb];
                 let (mi, mati, v_i, w_i) = (ms[k], mats[k], vb[k], wb[k]);
                 if let Some((ratio, sev, n)) = self.walls_of(
                     xr, ri, mi, mati, v_i, w_i, wh, &mut mask, &mut fb[k], &mut tb[k], cand,
                 ) {
                     nwc += n;
-                    worst.note(ratio, sev, i);
+                    worst.note(ratio, sev, lo + k);
                 }
                 *wmask = mask;
             }
+            let mut out = gather_walls::WallSums {
+                f: &mut fb[..],
+                torque: &mut tb[..],
+                hist: &mut whb[..],
+                worst: &mut worst,
+            };
+            nwc += q.flush(&inp, &mut out, rolling, update, self.avx2);
         }
         if !kick {
             return (nwc, worst, bad, maxd2);

@@ -47,6 +47,8 @@ mod adding;
 mod checks;
 mod forces;
 mod gather_pass;
+mod gather_walls;
+mod lane_law;
 mod lists;
 mod pair_lanes;
 mod pair_pass;
@@ -103,6 +105,9 @@ pub struct Simulation {
     /// The dilute / dense choice of the passes forced (tests, benchmarks); None: by the touching
     /// fraction (`forces::DILUTE_BELOW`). Not physics: the same bits either way.
     pass_mode: Option<bool>,
+    /// The scalar wall law forced for every contact (tests, benchmarks); false: the lane law
+    /// where the rolling model allows it (`gather_walls`). Not physics: the same bits either way.
+    scalar_walls: bool,
     /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
     /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
@@ -227,6 +232,7 @@ impl Simulation {
             pair_out: Vec::new(),
             pair_touch: Vec::new(),
             pass_mode: None,
+            scalar_walls: false,
             block_starts: Vec::new(),
             shear,
             roll,
@@ -338,6 +344,14 @@ impl Simulation {
     #[doc(hidden)]
     pub fn force_pass_mode(&mut self, dilute: Option<bool>) {
         self.pass_mode = dilute;
+    }
+
+    /// Evaluate every wall contact with the scalar law (true) or, without epsd, four at a time
+    /// on lanes (false, the default); the results are the same bits either way
+    /// (`tests/wall_lanes_bit_identical.rs`); for tests and benchmarks.
+    #[doc(hidden)]
+    pub fn force_scalar_walls(&mut self, scalar: bool) {
+        self.scalar_walls = scalar;
     }
 
     /// Start (Some) or stop (None) the vibration of all walls at the current time. The walls

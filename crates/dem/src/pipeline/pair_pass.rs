@@ -7,7 +7,8 @@
 
 use super::checks::contact_severity;
 use super::forces::Worst;
-use super::pair_lanes::{ConstLanes, LawInputs, Queue, QUEUE};
+use super::lane_law::ConstLanes;
+use super::pair_lanes::{LawInputs, Queue, QUEUE};
 use super::sub;
 use crate::config::RollingModel;
 use crate::contact::{
