@@ -220,9 +220,6 @@ impl GatherPass<'_> {
         let mut far_of = [false; GATHER_BLOCK];
         // forces without the walls: own pairs, body forces, drag
         for k in 0..m {
-            // the wall histories this grain held at the last evaluation (240 B a grain in a
-            // box, mostly not in cache): fetched now, read by the wall loop below
-            gather_walls::prefetch_histories(mb[k], &whb[k * nwb..(k + 1) * nwb]);
             let (fi, ti) = (&mut fb[k], &mut tb[k]);
             let (ri, mi, mati) = (rs[k], ms[k], mats[k]);
             // own pairs were summed by the pair pass (rows with partners only; +0.0 otherwise,
@@ -309,30 +306,44 @@ impl GatherPass<'_> {
                 lo,
             };
             let (rolling, update) = (self.settings.rolling, self.settings.update_history);
+            // first the grains with walls to visit (a lean loop: in a free fall nearly every
+            // grain is far from the walls), then their walls
+            let mut nv = 0;
             for k in 0..m {
-                let wmask = &mut mb[k];
-                let mut mask = *wmask;
+                let mask = mb[k];
                 // far from every wall since the last list build and no wall history: no wall work
                 let far = mask == 0 && gaps.is_some_and(|gp| gp[k] > gap_margin);
                 far_of[k] = far;
                 if far {
                     continue;
                 }
-                let (xi, ri) = (xs[k], rs[k]);
-                let xr = sub(xi, off);
+                if mask != 0 {
+                    // the wall histories this grain held at the last evaluation (240 B a
+                    // grain in a box, mostly not in cache): asked for now, read when its walls
+                    // are queued below, after the rest of the block's grains
+                    gather_walls::prefetch_histories(mask, &whb[k * nwb..(k + 1) * nwb]);
+                }
+                let xr = sub(xs[k], off);
                 // walls to visit: those touching now or holding a history (a box: exact plane
                 // pre-test, the same operations as the contact test; other containers: all)
                 let cand = match planes {
-                    Some(pl) => crate::walls::planes_touching(pl, xr, ri) | mask,
+                    Some(pl) => crate::walls::planes_touching(pl, xr, rs[k]) | mask,
                     None => u8::MAX,
                 };
-                if cand == 0 {
-                    continue;
+                if cand != 0 {
+                    q.visit[nv] = (k as u8, cand);
+                    nv += 1;
                 }
+            }
+            for v in 0..nv {
+                let (k, cand) = q.visit[v];
+                let k = usize::from(k);
+                let (xr, ri) = (sub(xs[k], off), rs[k]);
+                let mut mask = mb[k];
                 let wh = &mut whb[k * nwb..(k + 1) * nwb];
                 if lanes {
                     self.queue_walls(q, k, nwb, xr, ri, wh, &mut mask, cand);
-                    *wmask = mask;
+                    mb[k] = mask;
                     if q.nearly_full() {
                         let mut out = gather_walls::WallSums {
                             f: &mut fb[..],
@@ -353,7 +364,7 @@ impl GatherPass<'_> {
                     nwc += n;
                     worst.note(ratio, sev, lo + k);
                 }
-                *wmask = mask;
+                mb[k] = mask;
             }
             let mut out = gather_walls::WallSums {
                 f: &mut fb[..],

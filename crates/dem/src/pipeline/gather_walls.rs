@@ -17,7 +17,7 @@
 
 use super::checks::contact_severity;
 use super::forces::Worst;
-use super::gather_pass::GatherPass;
+use super::gather_pass::{GatherPass, GATHER_BLOCK};
 use super::lane_law::*;
 use crate::config::RollingModel;
 use crate::contact::{self, ContactHistory, ContactInput, Sphere, ROLL_CDT, ROLL_EPSD, ROLL_NONE};
@@ -28,6 +28,8 @@ use crate::material::MaterialTable;
 pub(super) const WALL_QUEUE: usize = 64;
 /// The most walls one particle can touch (the wall masks have 8 bits).
 const MAX_WALLS: usize = 8;
+// the visit list holds a grain's place in its block in a byte
+const _: () = assert!(GATHER_BLOCK <= 256);
 
 /// A block's queued wall contacts and their results (slot q: the q-th contact in
 /// (particle, wall) order since the last evaluation).
@@ -47,6 +49,9 @@ pub(super) struct WallQueue {
     ti: [[f64; WALL_QUEUE]; 3],
     sh: [[f64; WALL_QUEUE]; 3],
     vn: [f64; WALL_QUEUE],
+    /// The grains of a block with walls to visit: (grain in the block, candidate walls), kept
+    /// here so that a block need not zero a list of its own.
+    pub(super) visit: [(u8, u8); GATHER_BLOCK],
 }
 
 /// What the wall law reads besides the queue: the block's particles (slices indexed by the
@@ -121,6 +126,7 @@ impl WallQueue {
             ti: [[0.0; WALL_QUEUE]; 3],
             sh: [[0.0; WALL_QUEUE]; 3],
             vn: [0.0; WALL_QUEUE],
+            visit: [(0, 0); GATHER_BLOCK],
         }
     }
 
