@@ -11,6 +11,8 @@
 //! the final state in id order (equal hashes = bit-identical results).
 //! `GB_SKIN_FRAC=1.0` (prep): skin = 1.0 x the smallest radius instead of the engine's default.
 //! `GB_EPSD=1` (prep): epsd rolling resistance (mu_r 0.1, damping 0.3).
+//! `GB_PASS_MODE=dilute|dense` (run): force the passes' mode (`Simulation::force_pass_mode`)
+//! instead of choosing it per evaluation; the same bits either way.
 //! SCALE multiplies the number of coarse grains (box side scaled by sqrt(SCALE), same depth).
 mod common;
 
@@ -178,6 +180,12 @@ fn main() {
     let threads: usize = arg(4, 1);
     let warm: u64 = arg(5, 0);
     let mut sim = Simulation::restore(&std::fs::read(&ck).unwrap()).unwrap();
+    match std::env::var("GB_PASS_MODE").as_deref() {
+        Ok("dilute") => sim.force_pass_mode(Some(true)),
+        Ok("dense") => sim.force_pass_mode(Some(false)),
+        Ok(other) => panic!("GB_PASS_MODE={other}: give dilute or dense"),
+        Err(_) => {}
+    }
     if warm > 0 {
         pool(threads).install(|| sim.run(warm)).unwrap();
     }

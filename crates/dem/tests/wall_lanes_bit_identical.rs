@@ -3,7 +3,10 @@
 //! walls of a third) into a box and into a cylinder, through its impacts into a bed resting and
 //! sliding on the walls, then with the walls vibrating (a moving wall), with and without the cdt
 //! rolling model and the force limit, on 1 and 2 threads. Tolerance: exact equality of every
-//! f64 bit of the checkpoint (positions, velocities, forces, wall histories).
+//! f64 bit of the checkpoint (positions, velocities, forces, wall histories). And the same
+//! verdict when grains hit a wall too fast for the time step: the same grain named (of five
+//! equally bad ones, the first) with the same numbers, by the severity test and by the overlap
+//! limit.
 mod common;
 use common::*;
 use gravelbed_dem::{Container, Region, RollingModel, Simulation};
@@ -74,5 +77,40 @@ fn wall_lanes_and_the_scalar_wall_law_give_the_same_bits() {
                 );
             }
         }
+    }
+}
+
+/// The step at which grains hit the floor of a box too fast for the time step, and the error it
+/// gives: which grain, and the diagnosis with its numbers.
+fn blow_up(scalar: bool, overlap_limit: Option<f64>) -> String {
+    let mut cfg = config(material(0.4, 0.35), 1e-5);
+    cfg.container = Container::Box {
+        lo: [0.0; 3],
+        hi: [0.1, 0.1, 0.1],
+        open_top: true,
+        periodic: Vec::new(),
+    };
+    cfg.max_overlap_fraction = overlap_limit;
+    let mut sim = Simulation::new(cfg).unwrap();
+    sim.force_scalar_walls(scalar);
+    // five grains side by side, the same height above the floor and the same speed down:
+    // equally bad contacts (the verdict must name the first), then one grain deeper
+    let r = 0.002;
+    let mut pos: Vec<[f64; 3]> = (0..5)
+        .map(|k| [0.01 + 0.01 * k as f64, 0.05, r + 1e-4])
+        .collect();
+    pos.push([0.07, 0.05, r + 5e-4]);
+    let vel = vec![[0.0, 0.0, -150.0]; pos.len()];
+    sim.add_particles(&pos, &vec![r; pos.len()], &vec![0; pos.len()], Some(&vel))
+        .unwrap();
+    format!("{:?}", sim.run(10).unwrap_err())
+}
+
+#[test]
+fn wall_lanes_give_the_scalar_verdict_on_a_blow_up() {
+    for limit in [None, Some(0.3)] {
+        let scalar = blow_up(true, limit);
+        assert!(scalar.contains("BlowUp"), "{scalar}");
+        assert_eq!(blow_up(false, limit), scalar, "limit {limit:?}");
     }
 }
