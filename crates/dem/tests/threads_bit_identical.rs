@@ -1,6 +1,8 @@
 //! Results are bit-identical for 1, 2 and 4 threads: each pair force is computed once into a
 //! per-pair buffer and gathered per particle in a fixed order, and all reductions are
-//! order-independent (max / integer sums). Tolerance: exact equality of every f64 bit.
+//! order-independent (max / integer sums). One thread runs the pair and gather passes as one
+//! sweep, block after block (`forces::SWEEP_CHUNK`), more threads as two passes: this also
+//! holds the sweep to the two passes' bits. Tolerance: exact equality of every f64 bit.
 mod common;
 use common::*;
 use gravelbed_dem::{Container, Region, RollingModel, Simulation};

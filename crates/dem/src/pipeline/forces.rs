@@ -1,4 +1,5 @@
-//! One force evaluation: the particles carved into blocks, the pair and gather passes, their
+//! One force evaluation: the particles carved into blocks, the pair and gather passes (on one
+//! thread, in a fused evaluation, as one sweep: each block's pair pass, then its gather), their
 //! counters and worst contacts ([`Worst`]) reduced in a fixed order, and the safety verdict.
 
 use super::gather_pass::{GatherPass, GATHER_BLOCK};
@@ -25,6 +26,11 @@ const PAIR_BLOCKS: usize = 64;
 /// per reverse entry cost it ~1 % of its instructions); a pour's free fall, most pairs out of
 /// reach in beds larger than the caches, gains from the flags.
 const DILUTE_BELOW: usize = 4;
+/// Grains per step of the one-thread sweep (a multiple of [`GATHER_BLOCK`]): the pair pass of
+/// this many owners, then the gather pass of the same grains. Their grains and pair data
+/// (~1 kB a grain in a dense bed) stay within a core's L2 (1 MB); the gather no longer waits
+/// on pair forces written long before (18 % of a settled 15 700-grain mixture's samples).
+const SWEEP_CHUNK: usize = 8 * GATHER_BLOCK;
 
 /// Start of each pair-pass block of owners (`starts[b]..starts[b + 1]`), cut where the work
 /// `i + offsets[i]` (owner rows + pairs before row i) crosses multiples of the target, so that
@@ -179,50 +185,12 @@ impl Simulation {
         let offsets = &self.pairs.offsets;
         let rows = offsets.len() - 1;
         let n = x.len();
-        let mut starts = std::mem::take(&mut self.block_starts);
-        // the blocks depend only on the list: cut once per list (build_indices empties them),
-        // not in every step (a serial binary search per block, ~10 k instructions and ~250
-        // mispredicted branches per step of a dense 3930-grain bed)
-        if starts.last() != Some(&n) {
-            pair_blocks(offsets, rows, n, &mut starts);
-        }
         // Dilute when under a quarter of the listed pairs touched in the last evaluation (a
         // count, the same for any thread count; either way the same bits): the passes then
         // trade the zero forces of the pairs out of reach for a touch flag per pair.
         let dilute = self
             .pass_mode
             .unwrap_or(self.s.n_contacts.saturating_mul(DILUTE_BELOW) < offsets[rows]);
-        let mut blocks = Vec::with_capacity(starts.len());
-        {
-            let mut rest_f = &mut f[..];
-            let mut rest_t = &mut torque[..];
-            // the last slot of pair_out is no pair's: it stays +0.0, the force the gather pass
-            // reads for a pair whose touch flag is clear
-            let np = self.pair_touch.len();
-            let mut rest_out = &mut self.pair_out[..np];
-            let mut rest_tf = &mut self.pair_touch[..];
-            let mut rest_h = &mut self.shear[..];
-            let mut rest_r = &mut self.roll[..];
-            for w in starts.windows(2) {
-                let (lo, hi) = (w[0], w[1]);
-                let len = offsets[hi.min(rows)] - offsets[lo.min(rows)];
-                let (fb, rf) = std::mem::take(&mut rest_f).split_at_mut(hi - lo);
-                let (tb, rt) = std::mem::take(&mut rest_t).split_at_mut(hi - lo);
-                let (o, ro) = std::mem::take(&mut rest_out).split_at_mut(len);
-                let (tf, rtf) = std::mem::take(&mut rest_tf).split_at_mut(len);
-                let (h, rh) = std::mem::take(&mut rest_h).split_at_mut(len);
-                let len_r = len.min(rest_r.len()); // rest_r is empty unless epsd
-                let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len_r);
-                rest_f = rf;
-                rest_t = rt;
-                rest_out = ro;
-                rest_tf = rtf;
-                rest_h = rh;
-                rest_r = rr;
-                blocks.push((lo, hi, fb, tb, (o, tf), h, r));
-            }
-        }
-        self.block_starts = starts;
         let pass = PairPass {
             x,
             v,
@@ -243,18 +211,7 @@ impl Simulation {
             avx2: avx2_available(),
             dilute,
         };
-        let (n_contacts, worst_pair) = blocks
-            .into_par_iter()
-            .map(|(lo, hi, fb, tb, (outs, tf), hs, hr)| {
-                pass.block(lo, hi, fb, tb, outs, tf, hs, hr)
-            })
-            .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
-
-        let t_gather = Instant::now();
-        self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
         // 2. per particle: body forces, gather pairs, walls
-        let pair_out = &self.pair_out;
-        let pair_touch = &self.pair_touch;
         let rev_offsets = &self.rev_offsets;
         let rev_pairs = &self.rev_pairs;
         let walls = &self.walls.shapes;
@@ -270,9 +227,10 @@ impl Simulation {
         for buf in [&mut self.x_next, &mut self.v_next, &mut self.w_next] {
             buf.resize(n, [0.0; 3]);
         }
-        let gp = GatherPass {
-            pair_out,
-            pair_touch,
+        // the pair buffers are set where the pass runs (after the pair pass has written them)
+        let gp0 = GatherPass {
+            pair_out: &[],
+            pair_touch: &[],
             dilute,
             offsets,
             rows,
@@ -310,37 +268,168 @@ impl Simulation {
             x_build: &self.s.x_build,
             per: self.periodic.as_ref(),
         };
-        // Blocks of GATHER_BLOCK particles, each a plain sequential loop (one rayon task per
-        // block, not per particle); per-particle arithmetic does not depend on the blocking.
-        let (n_wall, worst_wall, bad, maxd2) = f
-            .par_chunks_mut(GATHER_BLOCK)
-            .zip(torque.par_chunks_mut(GATHER_BLOCK))
-            .zip(
-                self.s
-                    .wall_hist
-                    .par_chunks_mut(nwb * GATHER_BLOCK)
-                    .zip(self.wall_mask.par_chunks_mut(GATHER_BLOCK)),
-            )
-            .zip(
-                v_mut
-                    .par_chunks_mut(GATHER_BLOCK)
-                    .zip(omega_mut.par_chunks_mut(GATHER_BLOCK)),
-            )
-            .zip(
-                self.x_next.par_chunks_mut(GATHER_BLOCK).zip(
-                    self.v_next
-                        .par_chunks_mut(GATHER_BLOCK)
-                        .zip(self.w_next.par_chunks_mut(GATHER_BLOCK)),
-                ),
-            )
-            .enumerate()
-            .map(|(b, ((((fb, tb), (whb, mb)), (vb, wb)), (xn, (vn, wn))))| {
-                gp.block(b, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
-            })
-            .reduce(
-                || (0usize, Worst::NONE, usize::MAX, Top2::ZERO),
-                |a, b| (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.merge(b.3)),
-            );
+        // One thread and a fused pass: one sweep over the particles, each block's pair pass
+        // (its owners' rows) followed at once by its gather pass, while the block's grains and
+        // pair forces are still in cache. Valid because a pair's owner is its lower index (every
+        // reverse pair of a block's grains has its owner in this block or an earlier one) and a
+        // fused gather leaves v and omega as they are (the pair pass of later blocks reads them).
+        // Same operations in the same order per pair and per grain, the counters and worst
+        // contacts merged in block order: the same bits as the two passes.
+        let sweep = fused && rayon::current_num_threads() == 1;
+        let (n_contacts, worst_pair, n_wall, worst_wall, bad, maxd2) = if sweep {
+            let np = self.pair_touch.len();
+            let (mut nc, mut wp) = (0usize, Worst::NONE);
+            let (mut nwc, mut ww, mut bad, mut maxd2) =
+                (0usize, Worst::NONE, usize::MAX, Top2::ZERO);
+            let (mut t_p, mut t_g) = (0.0, 0.0);
+            for c in 0..n.div_ceil(SWEEP_CHUNK) {
+                let t0 = Instant::now();
+                let (lo, hi) = (c * SWEEP_CHUNK, ((c + 1) * SWEEP_CHUNK).min(n));
+                let (o0, o1) = (offsets[lo.min(rows)], offsets[hi.min(rows)]);
+                debug_assert!(o1 <= np);
+                let hr = if self.roll.is_empty() {
+                    &mut [][..]
+                } else {
+                    &mut self.roll[o0..o1]
+                };
+                let (k, w) = pass.block(
+                    lo,
+                    hi,
+                    &mut f[lo..hi],
+                    &mut torque[lo..hi],
+                    &mut self.pair_out[o0..o1],
+                    &mut self.pair_touch[o0..o1],
+                    &mut self.shear[o0..o1],
+                    hr,
+                );
+                nc += k;
+                wp = wp.merge(w);
+                let t1 = Instant::now();
+                let gp = GatherPass {
+                    pair_out: &self.pair_out,
+                    pair_touch: &self.pair_touch,
+                    ..gp0
+                };
+                for b in lo / GATHER_BLOCK..hi.div_ceil(GATHER_BLOCK) {
+                    let (lo, hi) = (b * GATHER_BLOCK, ((b + 1) * GATHER_BLOCK).min(n));
+                    let (a, w, bd, d2) = gp.block(
+                        b,
+                        &mut f[lo..hi],
+                        &mut torque[lo..hi],
+                        &mut self.s.wall_hist[lo * nwb..hi * nwb],
+                        &mut self.wall_mask[lo..hi],
+                        &v[lo..hi],
+                        &omega[lo..hi],
+                        (
+                            &mut self.x_next[lo..hi],
+                            &mut self.v_next[lo..hi],
+                            &mut self.w_next[lo..hi],
+                        ),
+                    );
+                    nwc += a;
+                    ww = ww.merge(w);
+                    bad = bad.min(bd);
+                    maxd2 = maxd2.merge(d2);
+                }
+                let t2 = Instant::now();
+                t_p += (t1 - t0).as_secs_f64();
+                t_g += (t2 - t1).as_secs_f64();
+            }
+            self.seconds.pairs += t_p;
+            self.seconds.gather_walls += t_g;
+            (nc, wp, nwc, ww, bad, maxd2)
+        } else {
+            let mut starts = std::mem::take(&mut self.block_starts);
+            // the blocks depend only on the list: cut once per list (build_indices empties them),
+            // not in every step (a serial binary search per block, ~10 k instructions and ~250
+            // mispredicted branches per step of a dense 3930-grain bed)
+            if starts.last() != Some(&n) {
+                pair_blocks(offsets, rows, n, &mut starts);
+            }
+            let mut blocks = Vec::with_capacity(starts.len());
+            {
+                let mut rest_f = &mut f[..];
+                let mut rest_t = &mut torque[..];
+                // the last slot of pair_out is no pair's: it stays +0.0, the force the gather pass
+                // reads for a pair whose touch flag is clear
+                let np = self.pair_touch.len();
+                let mut rest_out = &mut self.pair_out[..np];
+                let mut rest_tf = &mut self.pair_touch[..];
+                let mut rest_h = &mut self.shear[..];
+                let mut rest_r = &mut self.roll[..];
+                for w in starts.windows(2) {
+                    let (lo, hi) = (w[0], w[1]);
+                    let len = offsets[hi.min(rows)] - offsets[lo.min(rows)];
+                    let (fb, rf) = std::mem::take(&mut rest_f).split_at_mut(hi - lo);
+                    let (tb, rt) = std::mem::take(&mut rest_t).split_at_mut(hi - lo);
+                    let (o, ro) = std::mem::take(&mut rest_out).split_at_mut(len);
+                    let (tf, rtf) = std::mem::take(&mut rest_tf).split_at_mut(len);
+                    let (h, rh) = std::mem::take(&mut rest_h).split_at_mut(len);
+                    let len_r = len.min(rest_r.len()); // rest_r is empty unless epsd
+                    let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len_r);
+                    rest_f = rf;
+                    rest_t = rt;
+                    rest_out = ro;
+                    rest_tf = rtf;
+                    rest_h = rh;
+                    rest_r = rr;
+                    blocks.push((lo, hi, fb, tb, (o, tf), h, r));
+                }
+            }
+            self.block_starts = starts;
+            let (n_contacts, worst_pair) = blocks
+                .into_par_iter()
+                .map(|(lo, hi, fb, tb, (outs, tf), hs, hr)| {
+                    pass.block(lo, hi, fb, tb, outs, tf, hs, hr)
+                })
+                .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
+
+            let t_gather = Instant::now();
+            self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
+            let gp = GatherPass {
+                pair_out: &self.pair_out,
+                pair_touch: &self.pair_touch,
+                ..gp0
+            };
+            // Blocks of GATHER_BLOCK particles, each a plain sequential loop (one rayon task per
+            // block, not per particle); per-particle arithmetic does not depend on the blocking.
+            let (n_wall, worst_wall, bad, maxd2) = f
+                .par_chunks_mut(GATHER_BLOCK)
+                .zip(torque.par_chunks_mut(GATHER_BLOCK))
+                .zip(
+                    self.s
+                        .wall_hist
+                        .par_chunks_mut(nwb * GATHER_BLOCK)
+                        .zip(self.wall_mask.par_chunks_mut(GATHER_BLOCK)),
+                )
+                .zip(
+                    v.par_chunks(GATHER_BLOCK)
+                        .zip(omega.par_chunks(GATHER_BLOCK)),
+                )
+                .zip(
+                    self.x_next.par_chunks_mut(GATHER_BLOCK).zip(
+                        self.v_next
+                            .par_chunks_mut(GATHER_BLOCK)
+                            .zip(self.w_next.par_chunks_mut(GATHER_BLOCK)),
+                    ),
+                )
+                .enumerate()
+                .map(|(b, ((((fb, tb), (whb, mb)), (vb, wb)), (xn, (vn, wn))))| {
+                    gp.block(b, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
+                })
+                .reduce(
+                    || (0usize, Worst::NONE, usize::MAX, Top2::ZERO),
+                    |a, b| (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.merge(b.3)),
+                );
+            self.seconds.gather_walls += t_gather.elapsed().as_secs_f64();
+            (n_contacts, worst_pair, n_wall, worst_wall, bad, maxd2)
+        };
+        if kick && !fused {
+            // the pass wrote the kicked velocities into the next buffers
+            let p = &mut self.s.particles;
+            std::mem::swap(&mut p.v, &mut self.v_next);
+            std::mem::swap(&mut p.omega, &mut self.w_next);
+        }
         let lim = self.s.cfg.max_overlap_fraction;
         let over = |w: &Worst| lim.is_some_and(|l| w.overlap > l);
         let sick = |w: &Worst| w.severity > 1.0;
@@ -379,7 +468,6 @@ impl Simulation {
             }
         }
 
-        self.seconds.gather_walls += t_gather.elapsed().as_secs_f64();
         self.s.n_contacts = n_contacts;
         self.s.n_wall_contacts = n_wall;
         self.s.max_overlap_ratio = worst_pair.overlap.max(worst_wall.overlap);

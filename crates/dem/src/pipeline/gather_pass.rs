@@ -84,8 +84,10 @@ pub(super) struct GatherPass<'a> {
 /// two largest squared displacements since the list build after the fused drift).
 type GatherResult = (usize, Worst, usize, Top2);
 
-/// This step's state advanced by the next step's first half kick and drift (chunks of
-/// `Simulation::x_next`, `v_next`, `w_next`).
+/// Chunks of `Simulation::x_next`, `v_next`, `w_next`: this step's state advanced by the next
+/// step's first half kick and drift (fused), or (a kick, not fused) v and omega after this
+/// step's second half kick, which the caller swaps into the particles (x_next unused). The
+/// pass never writes v and omega themselves, so that it can share them with a pair pass.
 type NextChunks<'b> = (&'b mut [[f64; 3]], &'b mut [[f64; 3]], &'b mut [[f64; 3]]);
 
 impl GatherPass<'_> {
@@ -98,8 +100,8 @@ impl GatherPass<'_> {
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
         mb: &mut [u8],
-        vb: &mut [[f64; 3]],
-        wb: &mut [[f64; 3]],
+        vb: &[[f64; 3]],
+        wb: &[[f64; 3]],
         nx: NextChunks<'_>,
     ) -> GatherResult {
         #[cfg(target_arch = "x86_64")]
@@ -121,8 +123,8 @@ impl GatherPass<'_> {
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
         mb: &mut [u8],
-        vb: &mut [[f64; 3]],
-        wb: &mut [[f64; 3]],
+        vb: &[[f64; 3]],
+        wb: &[[f64; 3]],
         nx: NextChunks<'_>,
     ) -> GatherResult {
         if self.per.is_some() {
@@ -142,8 +144,8 @@ impl GatherPass<'_> {
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
         mb: &mut [u8],
-        vb: &mut [[f64; 3]],
-        wb: &mut [[f64; 3]],
+        vb: &[[f64; 3]],
+        wb: &[[f64; 3]],
         nx: NextChunks<'_>,
     ) -> GatherResult {
         self.block_dispatch(b, fb, tb, whb, mb, vb, wb, nx)
@@ -158,8 +160,8 @@ impl GatherPass<'_> {
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
         mb: &mut [u8],
-        vb: &mut [[f64; 3]],
-        wb: &mut [[f64; 3]],
+        vb: &[[f64; 3]],
+        wb: &[[f64; 3]],
         nx: NextChunks<'_>,
     ) -> GatherResult {
         let GatherPass {
@@ -204,7 +206,7 @@ impl GatherPass<'_> {
         let (xn, vn, wn) = nx;
         let (xn, vn, wn) = (&mut xn[..m], &mut vn[..m], &mut wn[..m]);
         let xbs = if fused { &x_build[lo..hi] } else { &[] };
-        let (tb, mb, vb, wb) = (&mut tb[..m], &mut mb[..m], &mut vb[..m], &mut wb[..m]);
+        let (tb, mb, vb, wb) = (&mut tb[..m], &mut mb[..m], &vb[..m], &wb[..m]);
         let whb = &mut whb[..m * nwb];
         let (xs, rs, ms) = (&x[lo..hi], &radius[lo..hi], &mass[lo..hi]);
         let (mats, ims, iis) = (&material[lo..hi], &inv_mass[lo..hi], &inv_inertia[lo..hi]);
@@ -296,8 +298,8 @@ impl GatherPass<'_> {
                 radius: rs,
                 mass: ms,
                 material: mats,
-                v: &vb[..],
-                omega: &wb[..],
+                v: vb,
+                omega: wb,
                 table: self.table,
                 wall_material: self.wm,
                 wall_vel: self.wall_vel,
@@ -379,10 +381,9 @@ impl GatherPass<'_> {
         }
         for k in 0..m {
             let i = lo + k;
-            let (vi, wi) = (&mut vb[k], &mut wb[k]);
             let (fa, ta) = (fb[k], tb[k]);
             let (xi, ri, imi, iii) = (xs[k], rs[k], ims[k], iis[k]);
-            let (v_i, w_i) = (*vi, *wi);
+            let (v_i, w_i) = (vb[k], wb[k]);
             let far = far_of[k];
             let xr = sub(xi, off);
             {
@@ -418,8 +419,9 @@ impl GatherPass<'_> {
                     wn[k] = wk;
                     maxd2.note(d2);
                 } else {
-                    *vi = vk;
-                    *wi = wk;
+                    // the caller swaps these into v and omega
+                    vn[k] = vk;
+                    wn[k] = wk;
                 }
                 // a particle far from every wall is inside them: only the open top is tested
                 let escaped = if far {
