@@ -384,27 +384,9 @@ impl GatherPass<'_> {
         mask: &mut u8,
         cand: u8,
     ) {
-        let mut rest = cand;
-        while rest != 0 {
-            let wk = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let (Some(w), Some(h)) = (self.walls.get(wk), wh.get_mut(wk)) else {
-                break; // bits past the last wall (cand = u8::MAX for a non-box container)
-            };
-            let bit = 1u8 << wk;
-            match w.contact(xr, ri) {
-                None => {
-                    if *mask & bit != 0 {
-                        *h = ContactHistory::default();
-                        *mask &= !bit;
-                    }
-                }
-                Some((en, delta)) => {
-                    *mask |= bit;
-                    q.push(k, k * nwb + wk, en, delta, h.shear);
-                }
-            }
-        }
+        visit_walls(self.walls, cand, xr, ri, wh, mask, |wk, h, en, delta| {
+            q.push(k, k * nwb + wk, en, delta, h.shear);
+        });
     }
 
     #[inline(never)]
@@ -467,49 +449,69 @@ impl GatherPass<'_> {
         let mut touching = 0usize;
         let mut worst = 0.0f64;
         let mut worst_sev = 0.0f64;
-        // only the candidate walls, in wall order (the order of the force sums): a loop over
-        // all walls tested each bit (~12 instructions per wall, ~60 per visited grain of a box)
-        let mut rest = cand;
-        while rest != 0 {
-            let wk = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            let (Some(w), Some(h)) = (self.walls.get(wk), wh.get_mut(wk)) else {
-                break; // bits past the last wall (cand = u8::MAX for a non-box container)
+        visit_walls(self.walls, cand, xr, ri, wh, mask, |_, h, en, delta| {
+            let si = Sphere {
+                r: ri,
+                m: mi,
+                v: v_i,
+                w: w_i,
             };
-            let bit = 1u8 << wk;
-            match w.contact(xr, ri) {
-                None => {
-                    if *mask & bit != 0 {
-                        *h = ContactHistory::default();
-                        *mask &= !bit;
-                    }
-                }
-                Some((en, delta)) => {
-                    *mask |= bit;
-                    let si = Sphere {
-                        r: ri,
-                        m: mi,
-                        v: v_i,
-                        w: w_i,
-                    };
-                    let input = ContactInput::wall(en, delta, &si, self.wall_vel);
-                    let pc = self.table.get(mati, self.wm);
-                    let settings = self.settings.fixed::<ROLL, UPDATE>();
-                    let o = contact::evaluate(pc, &settings, &input, &mut h.shear, &mut h.roll);
-                    for d in 0..3 {
-                        fa[d] += o.force_i[d];
-                        ta[d] += o.torque_i[d];
-                    }
-                    touching += 1;
-                    let inv_r = 1.0 / ri;
-                    worst = worst.max(delta * inv_r);
-                    let vr = input.vr;
-                    let vn = vr[0] * en[0] + vr[1] * en[1] + vr[2] * en[2];
-                    worst_sev = worst_sev.max(contact_severity(vn, inv_r, self.settings.dt));
+            let input = ContactInput::wall(en, delta, &si, self.wall_vel);
+            let pc = self.table.get(mati, self.wm);
+            let settings = self.settings.fixed::<ROLL, UPDATE>();
+            let o = contact::evaluate(pc, &settings, &input, &mut h.shear, &mut h.roll);
+            for d in 0..3 {
+                fa[d] += o.force_i[d];
+                ta[d] += o.torque_i[d];
+            }
+            touching += 1;
+            let inv_r = 1.0 / ri;
+            worst = worst.max(delta * inv_r);
+            let vr = input.vr;
+            let vn = vr[0] * en[0] + vr[1] * en[1] + vr[2] * en[2];
+            worst_sev = worst_sev.max(contact_severity(vn, inv_r, self.settings.dt));
+        });
+        (touching > 0).then_some((worst, worst_sev, touching))
+    }
+}
+
+/// Visits the walls among `cand` (bits, wall order: the order of the force sums) for a grain
+/// at `xr` (wall rest frame) of radius `ri`: a wall it touches gets its mask bit set and
+/// `touch(wall, its history, unit normal from the wall, overlap)`; a wall with a history that it
+/// no longer touches has the history reset and the bit cleared. Bits past the last wall are
+/// ignored (`cand` = `u8::MAX` for a non-box container).
+#[inline(always)]
+fn visit_walls(
+    walls: &[crate::walls::WallShape],
+    cand: u8,
+    xr: [f64; 3],
+    ri: f64,
+    wh: &mut [ContactHistory],
+    mask: &mut u8,
+    mut touch: impl FnMut(usize, &mut ContactHistory, [f64; 3], f64),
+) {
+    // only the candidate walls: a loop over all walls tested each bit (~12 instructions per
+    // wall, ~60 per visited grain of a box)
+    let mut rest = cand;
+    while rest != 0 {
+        let wk = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        let (Some(w), Some(h)) = (walls.get(wk), wh.get_mut(wk)) else {
+            break;
+        };
+        let bit = 1u8 << wk;
+        match w.contact(xr, ri) {
+            None => {
+                if *mask & bit != 0 {
+                    *h = ContactHistory::default();
+                    *mask &= !bit;
                 }
             }
+            Some((en, delta)) => {
+                *mask |= bit;
+                touch(wk, h, en, delta);
+            }
         }
-        (touching > 0).then_some((worst, worst_sev, touching))
     }
 }
 
