@@ -2,13 +2,12 @@
 //! thread, in a fused evaluation, as one sweep: each block's pair pass, then its gather), their
 //! counters and worst contacts ([`Worst`]) reduced in a fixed order, and the safety verdict.
 
-use super::gather_pass::{GatherPass, GATHER_BLOCK};
-use super::pair_pass::PairPass;
+use super::gather_pass::{self, GatherPass, GATHER_BLOCK};
+use super::pair_pass::{self, PairPass};
 use super::{sub, Simulation};
 use crate::config::RollingModel;
 use crate::contact::ContactSettings;
 use crate::error::DemError;
-use crate::integrate::Top2;
 use crate::particles::ParticleSet;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -276,11 +275,9 @@ impl Simulation {
         // Same operations in the same order per pair and per grain, the counters and worst
         // contacts merged in block order: the same bits as the two passes.
         let sweep = fused && rayon::current_num_threads() == 1;
-        let (n_contacts, worst_pair, n_wall, worst_wall, bad, maxd2) = if sweep {
+        let (pairs, gathered) = if sweep {
             let np = self.pair_touch.len();
-            let (mut nc, mut wp) = (0usize, Worst::NONE);
-            let (mut nwc, mut ww, mut bad, mut maxd2) =
-                (0usize, Worst::NONE, usize::MAX, Top2::ZERO);
+            let (mut pairs, mut gathered) = (pair_pass::NO_BLOCK, gather_pass::NO_BLOCK);
             let (mut t_p, mut t_g) = (0.0, 0.0);
             for c in 0..n.div_ceil(SWEEP_CHUNK) {
                 let t0 = Instant::now();
@@ -292,7 +289,7 @@ impl Simulation {
                 } else {
                     &mut self.roll[o0..o1]
                 };
-                let (k, w) = pass.block(
+                let r = pass.block(
                     lo,
                     hi,
                     &mut f[lo..hi],
@@ -302,8 +299,7 @@ impl Simulation {
                     &mut self.shear[o0..o1],
                     hr,
                 );
-                nc += k;
-                wp = wp.merge(w);
+                pairs = pair_pass::merge_blocks(pairs, r);
                 let t1 = Instant::now();
                 let gp = GatherPass {
                     pair_out: &self.pair_out,
@@ -312,7 +308,7 @@ impl Simulation {
                 };
                 for b in lo / GATHER_BLOCK..hi.div_ceil(GATHER_BLOCK) {
                     let (lo, hi) = (b * GATHER_BLOCK, ((b + 1) * GATHER_BLOCK).min(n));
-                    let (a, w, bd, d2) = gp.block(
+                    let r = gp.block(
                         b,
                         &mut f[lo..hi],
                         &mut torque[lo..hi],
@@ -326,10 +322,7 @@ impl Simulation {
                             &mut self.w_next[lo..hi],
                         ),
                     );
-                    nwc += a;
-                    ww = ww.merge(w);
-                    bad = bad.min(bd);
-                    maxd2 = maxd2.merge(d2);
+                    gathered = gather_pass::merge_blocks(gathered, r);
                 }
                 let t2 = Instant::now();
                 t_p += (t1 - t0).as_secs_f64();
@@ -337,7 +330,7 @@ impl Simulation {
             }
             self.seconds.pairs += t_p;
             self.seconds.gather_walls += t_g;
-            (nc, wp, nwc, ww, bad, maxd2)
+            (pairs, gathered)
         } else {
             let mut starts = std::mem::take(&mut self.block_starts);
             // the blocks depend only on the list: cut once per list (build_indices empties them),
@@ -377,12 +370,12 @@ impl Simulation {
                 }
             }
             self.block_starts = starts;
-            let (n_contacts, worst_pair) = blocks
+            let pairs = blocks
                 .into_par_iter()
                 .map(|(lo, hi, fb, tb, (outs, tf), hs, hr)| {
                     pass.block(lo, hi, fb, tb, outs, tf, hs, hr)
                 })
-                .reduce(|| (0usize, Worst::NONE), |a, b| (a.0 + b.0, a.1.merge(b.1)));
+                .reduce(|| pair_pass::NO_BLOCK, pair_pass::merge_blocks);
 
             let t_gather = Instant::now();
             self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
@@ -393,7 +386,7 @@ impl Simulation {
             };
             // Blocks of GATHER_BLOCK particles, each a plain sequential loop (one rayon task per
             // block, not per particle); per-particle arithmetic does not depend on the blocking.
-            let (n_wall, worst_wall, bad, maxd2) = f
+            let gathered = f
                 .par_chunks_mut(GATHER_BLOCK)
                 .zip(torque.par_chunks_mut(GATHER_BLOCK))
                 .zip(
@@ -417,13 +410,11 @@ impl Simulation {
                 .map(|(b, ((((fb, tb), (whb, mb)), (vb, wb)), (xn, (vn, wn))))| {
                     gp.block(b, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
                 })
-                .reduce(
-                    || (0usize, Worst::NONE, usize::MAX, Top2::ZERO),
-                    |a, b| (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.merge(b.3)),
-                );
+                .reduce(|| gather_pass::NO_BLOCK, gather_pass::merge_blocks);
             self.seconds.gather_walls += t_gather.elapsed().as_secs_f64();
-            (n_contacts, worst_pair, n_wall, worst_wall, bad, maxd2)
+            (pairs, gathered)
         };
+        let ((n_contacts, worst_pair), (n_wall, worst_wall, bad, maxd2)) = (pairs, gathered);
         if kick && !fused {
             // the pass wrote the kicked velocities into the next buffers
             let p = &mut self.s.particles;

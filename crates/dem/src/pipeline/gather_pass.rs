@@ -82,7 +82,16 @@ pub(super) struct GatherPass<'a> {
 
 /// (wall contacts, (largest wall overlap / radius, particle), lowest bad particle or MAX,
 /// two largest squared displacements since the list build after the fused drift).
-type GatherResult = (usize, Worst, usize, Top2);
+pub(super) type GatherResult = (usize, Worst, usize, Top2);
+
+/// The result of no block, the start of a reduction over blocks.
+pub(super) const NO_BLOCK: GatherResult = (0, Worst::NONE, usize::MAX, Top2::ZERO);
+
+/// Two blocks' results as one: counts add, worst contacts and displacements merge exactly, the
+/// lowest bad particle wins, so any order of merging gives the same result.
+pub(super) fn merge_blocks(a: GatherResult, b: GatherResult) -> GatherResult {
+    (a.0 + b.0, a.1.merge(b.1), a.2.min(b.2), a.3.merge(b.3))
+}
 
 /// Chunks of `Simulation::x_next`, `v_next`, `w_next`: this step's state advanced by the next
 /// step's first half kick and drift (fused), or (a kick, not fused) v and omega after this

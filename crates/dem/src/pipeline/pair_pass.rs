@@ -56,7 +56,17 @@ pub(super) struct PairPass<'a> {
     pub(super) dilute: bool,
 }
 
-type BlockResult = (usize, Worst);
+/// (touching pairs, worst contacts by pair index) of a block of owners.
+pub(super) type BlockResult = (usize, Worst);
+
+/// The result of no block, the start of a reduction over blocks.
+pub(super) const NO_BLOCK: BlockResult = (0, Worst::NONE);
+
+/// Two blocks' results as one: counts add, worst contacts merge exactly (ties: the lower pair),
+/// so any order of merging gives the same result.
+pub(super) fn merge_blocks(a: BlockResult, b: BlockResult) -> BlockResult {
+    (a.0 + b.0, a.1.merge(b.1))
+}
 
 /// `x`, hidden from the optimiser (no instruction: the value stays in its register), so that
 /// a branch on it is one branch on the value as computed.
