@@ -13,6 +13,8 @@
 //! `GB_EPSD=1` (prep): epsd rolling resistance (mu_r 0.1, damping 0.3).
 //! `GB_PASS_MODE=dilute|dense` (run): force the passes' mode (`Simulation::force_pass_mode`)
 //! instead of choosing it per evaluation; the same bits either way.
+//! `GB_TWO_PASSES=1` (run): two passes over the bed in every evaluation instead of the one
+//! sweep over chunks (`Simulation::force_two_passes`); the same bits either way.
 //! SCALE multiplies the number of coarse grains (box side scaled by sqrt(SCALE), same depth).
 mod common;
 
@@ -186,6 +188,7 @@ fn main() {
         Ok(other) => panic!("GB_PASS_MODE={other}: give dilute or dense"),
         Err(_) => {}
     }
+    sim.force_two_passes(std::env::var("GB_TWO_PASSES").is_ok_and(|v| v == "1"));
     if warm > 0 {
         pool(threads).install(|| sim.run(warm)).unwrap();
     }

@@ -1,13 +1,16 @@
 //! Results are bit-identical for 1, 2 and 4 threads: each pair force is computed once into a
 //! per-pair buffer and gathered per particle in a fixed order, and all reductions are
-//! order-independent (max / integer sums). One thread runs the pair and gather passes as one
-//! sweep, block after block (`forces::SWEEP_CHUNK`), more threads as two passes: this also
-//! holds the sweep to the two passes' bits. Tolerance: exact equality of every f64 bit.
+//! order-independent (max / integer sums). A fused evaluation runs the pair and gather passes
+//! as one sweep over chunks (`pipeline::sweep`: on one thread chunks of 1024 grains, on
+//! several one chunk per thread, each thread's gathers waiting for the lower chunks' pair
+//! passes), else as two passes over the whole bed (`Simulation::force_two_passes`): this
+//! holds the sweep, on one and on several threads, to the two passes' bits. Tolerance: exact
+//! equality of every f64 bit.
 mod common;
 use common::*;
 use gravelbed_dem::{Container, Region, RollingModel, Simulation};
 
-fn run(threads: usize, rolling: RollingModel) -> Vec<u8> {
+fn run(threads: usize, rolling: RollingModel, two_passes: bool) -> Vec<u8> {
     let mut cfg = config(material(0.4, 0.35), 3e-5);
     cfg.container = Container::Cylinder {
         center: [0.0, 0.0],
@@ -21,6 +24,7 @@ fn run(threads: usize, rolling: RollingModel) -> Vec<u8> {
     cfg.materials[0].rolling_friction = 0.1;
     cfg.materials[0].rolling_damping = 0.3;
     let mut sim = Simulation::new(cfg).unwrap();
+    sim.force_two_passes(two_passes);
     let n = 3000;
     let radii: Vec<f64> = (0..n)
         .map(|k| if k % 4 == 0 { 0.004 } else { 0.0015 })
@@ -39,10 +43,13 @@ fn run(threads: usize, rolling: RollingModel) -> Vec<u8> {
 #[test]
 fn one_two_four_threads_identical() {
     for rolling in [RollingModel::None, RollingModel::Epsd] {
-        let a = run(1, rolling);
-        let b = run(2, rolling);
-        let c = run(4, rolling);
-        assert!(a == b, "1 vs 2 threads differ ({rolling:?})");
-        assert!(a == c, "1 vs 4 threads differ ({rolling:?})");
+        let a = run(1, rolling, false);
+        for (threads, two_passes) in [(2, false), (4, false), (2, true), (4, true)] {
+            let b = run(threads, rolling, two_passes);
+            assert!(
+                a == b,
+                "1 vs {threads} threads differ ({rolling:?}, two passes: {two_passes})"
+            );
+        }
     }
 }

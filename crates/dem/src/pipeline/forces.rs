@@ -1,6 +1,7 @@
-//! One force evaluation: the particles carved into blocks, the pair and gather passes (on one
-//! thread, in a fused evaluation, as one sweep: each block's pair pass, then its gather), their
-//! counters and worst contacts ([`Worst`]) reduced in a fixed order, and the safety verdict.
+//! One force evaluation: the particles carved into blocks, the pair and gather passes (in a
+//! fused evaluation of a bed that fits the threads' caches, as one sweep over chunks:
+//! [`super::sweep`]), their counters and worst contacts ([`Worst`]) reduced in a fixed order,
+//! and the safety verdict.
 
 use super::gather_pass::{self, GatherPass, GATHER_BLOCK};
 use super::pair_pass::{self, PairPass};
@@ -25,11 +26,6 @@ const PAIR_BLOCKS: usize = 64;
 /// per reverse entry cost it ~1 % of its instructions); a pour's free fall, most pairs out of
 /// reach in beds larger than the caches, gains from the flags.
 const DILUTE_BELOW: usize = 4;
-/// Grains per step of the one-thread sweep (a multiple of [`GATHER_BLOCK`]): the pair pass of
-/// this many owners, then the gather pass of the same grains. Their grains and pair data
-/// (~1 kB a grain in a dense bed) stay within a core's L2 (1 MB); the gather no longer waits
-/// on pair forces written long before (18 % of a settled 15 700-grain mixture's samples).
-const SWEEP_CHUNK: usize = 8 * GATHER_BLOCK;
 
 /// Start of each pair-pass block of owners (`starts[b]..starts[b + 1]`), cut where the work
 /// `i + offsets[i]` (owner rows + pairs before row i) crosses multiples of the target, so that
@@ -267,70 +263,43 @@ impl Simulation {
             x_build: &self.s.x_build,
             per: self.periodic.as_ref(),
         };
-        // One thread and a fused pass: one sweep over the particles, each block's pair pass
-        // (its owners' rows) followed at once by its gather pass, while the block's grains and
-        // pair forces are still in cache. Valid because a pair's owner is its lower index (every
-        // reverse pair of a block's grains has its owner in this block or an earlier one) and a
-        // fused gather leaves v and omega as they are (the pair pass of later blocks reads them).
-        // Same operations in the same order per pair and per grain, the counters and worst
-        // contacts merged in block order: the same bits as the two passes.
-        let sweep = fused && rayon::current_num_threads() == 1;
+        // A fused pass: one sweep over the particles in chunks, each chunk's pair pass (its
+        // owners' rows) followed by its gather pass (`sweep`); the same bits as the two passes
+        // below, which a large bed on several threads keeps.
+        let mut sweep_starts = std::mem::take(&mut self.sweep_starts);
+        let sweep = fused
+            && !self.two_passes
+            && super::sweep::cut_chunks(
+                offsets,
+                rows,
+                n,
+                rayon::current_num_threads(),
+                &mut sweep_starts,
+            );
         let (pairs, gathered) = if sweep {
-            let np = self.pair_touch.len();
-            let (mut pairs, mut gathered) = (pair_pass::NO_BLOCK, gather_pass::NO_BLOCK);
-            let (mut t_p, mut t_g) = (0.0, 0.0);
-            for c in 0..n.div_ceil(SWEEP_CHUNK) {
-                let t0 = Instant::now();
-                let (lo, hi) = (c * SWEEP_CHUNK, ((c + 1) * SWEEP_CHUNK).min(n));
-                let (o0, o1) = (offsets[lo.min(rows)], offsets[hi.min(rows)]);
-                debug_assert!(o1 <= np);
-                let hr = if self.roll.is_empty() {
-                    &mut [][..]
-                } else {
-                    &mut self.roll[o0..o1]
-                };
-                let r = pass.block(
-                    lo,
-                    hi,
-                    &mut f[lo..hi],
-                    &mut torque[lo..hi],
-                    &mut self.pair_out[o0..o1],
-                    &mut self.pair_touch[o0..o1],
-                    &mut self.shear[o0..o1],
-                    hr,
-                );
-                pairs = pair_pass::merge_blocks(pairs, r);
-                let t1 = Instant::now();
-                let gp = GatherPass {
-                    pair_out: &self.pair_out,
-                    pair_touch: &self.pair_touch,
-                    ..gp0
-                };
-                for b in lo / GATHER_BLOCK..hi.div_ceil(GATHER_BLOCK) {
-                    let (lo, hi) = (b * GATHER_BLOCK, ((b + 1) * GATHER_BLOCK).min(n));
-                    let r = gp.block(
-                        b,
-                        &mut f[lo..hi],
-                        &mut torque[lo..hi],
-                        &mut self.s.wall_hist[lo * nwb..hi * nwb],
-                        &mut self.wall_mask[lo..hi],
-                        &v[lo..hi],
-                        &omega[lo..hi],
-                        (
-                            &mut self.x_next[lo..hi],
-                            &mut self.v_next[lo..hi],
-                            &mut self.w_next[lo..hi],
-                        ),
-                    );
-                    gathered = gather_pass::merge_blocks(gathered, r);
-                }
-                let t2 = Instant::now();
-                t_p += (t1 - t0).as_secs_f64();
-                t_g += (t2 - t1).as_secs_f64();
-            }
-            self.seconds.pairs += t_p;
-            self.seconds.gather_walls += t_g;
-            (pairs, gathered)
+            let swept = super::sweep::run(
+                &pass,
+                &gp0,
+                v,
+                omega,
+                super::sweep::Buffers {
+                    f,
+                    torque,
+                    pair_out: &mut self.pair_out,
+                    pair_touch: &mut self.pair_touch,
+                    shear: &mut self.shear,
+                    roll: &mut self.roll,
+                    wall_hist: &mut self.s.wall_hist,
+                    wall_mask: &mut self.wall_mask,
+                    x_next: &mut self.x_next,
+                    v_next: &mut self.v_next,
+                    w_next: &mut self.w_next,
+                },
+                &sweep_starts,
+            );
+            self.seconds.pairs += swept.pair_seconds;
+            self.seconds.gather_walls += swept.gather_seconds;
+            (swept.pairs, swept.gathered)
         } else {
             let mut starts = std::mem::take(&mut self.block_starts);
             // the blocks depend only on the list: cut once per list (build_indices empties them),
@@ -343,10 +312,9 @@ impl Simulation {
             {
                 let mut rest_f = &mut f[..];
                 let mut rest_t = &mut torque[..];
-                // the last slot of pair_out is no pair's: it stays +0.0, the force the gather pass
-                // reads for a pair whose touch flag is clear
-                let np = self.pair_touch.len();
-                let mut rest_out = &mut self.pair_out[..np];
+                // slot 0 of pair_out is no pair's: it stays +0.0, the force the gather pass reads
+                // for a pair whose touch flag is clear
+                let mut rest_out = &mut self.pair_out[1..];
                 let mut rest_tf = &mut self.pair_touch[..];
                 let mut rest_h = &mut self.shear[..];
                 let mut rest_r = &mut self.roll[..];
@@ -408,12 +376,13 @@ impl Simulation {
                 )
                 .enumerate()
                 .map(|(b, ((((fb, tb), (whb, mb)), (vb, wb)), (xn, (vn, wn))))| {
-                    gp.block(b, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
+                    gp.block(b * GATHER_BLOCK, fb, tb, whb, mb, vb, wb, (xn, vn, wn))
                 })
                 .reduce(|| gather_pass::NO_BLOCK, gather_pass::merge_blocks);
             self.seconds.gather_walls += t_gather.elapsed().as_secs_f64();
             (pairs, gathered)
         };
+        self.sweep_starts = sweep_starts;
         let ((n_contacts, worst_pair), (n_wall, worst_wall, bad, maxd2)) = (pairs, gathered);
         if kick && !fused {
             // the pass wrote the kicked velocities into the next buffers

@@ -20,9 +20,11 @@ pub(super) const GATHER_BLOCK: usize = 128;
 
 /// Read-only inputs of the per-particle pass (body forces, reverse pairs, walls, final kick).
 pub(super) struct GatherPass<'a> {
+    /// The zero slot, then each pair's share for its partner (`Simulation::pair_out`): the
+    /// whole buffer, or (`sweep`) the prefix of the pairs owned below the block's end.
     pub(super) pair_out: &'a [PairForce],
-    /// Touch flag per pair (`Simulation::pair_touch`), read in a [`dilute`](Self::dilute)
-    /// pass: where clear, the pair's force is the last, zero slot of `pair_out`.
+    /// Touch flag per pair (`Simulation::pair_touch`; the whole buffer or the same prefix),
+    /// read in a [`dilute`](Self::dilute) pass: where clear, the pair's force is the zero slot.
     pub(super) pair_touch: &'a [u8],
     /// The pair pass ran dilute (set the touch flags, stored no zero forces).
     pub(super) dilute: bool,
@@ -100,11 +102,12 @@ pub(super) fn merge_blocks(a: GatherResult, b: GatherResult) -> GatherResult {
 type NextChunks<'b> = (&'b mut [[f64; 3]], &'b mut [[f64; 3]], &'b mut [[f64; 3]]);
 
 impl GatherPass<'_> {
-    /// Block `b` (particles b GATHER_BLOCK ..) of the per-particle pass.
+    /// The block of particles `lo..lo + fb.len()` (at most [`GATHER_BLOCK`]) of the
+    /// per-particle pass.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn block(
         &self,
-        b: usize,
+        lo: usize,
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
@@ -116,9 +119,9 @@ impl GatherPass<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: AVX2 presence was checked at run time (avx2_available).
-            return unsafe { self.block_avx2(b, fb, tb, whb, mb, vb, wb, nx) };
+            return unsafe { self.block_avx2(lo, fb, tb, whb, mb, vb, wb, nx) };
         }
-        self.block_dispatch(b, fb, tb, whb, mb, vb, wb, nx)
+        self.block_dispatch(lo, fb, tb, whb, mb, vb, wb, nx)
     }
 
     /// Monomorphised on periodicity, so that a box with walls all round runs a pass with no
@@ -127,7 +130,7 @@ impl GatherPass<'_> {
     #[allow(clippy::too_many_arguments)]
     fn block_dispatch(
         &self,
-        b: usize,
+        lo: usize,
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
@@ -137,9 +140,9 @@ impl GatherPass<'_> {
         nx: NextChunks<'_>,
     ) -> GatherResult {
         if self.per.is_some() {
-            self.block_impl::<true>(b, fb, tb, whb, mb, vb, wb, nx)
+            self.block_impl::<true>(lo, fb, tb, whb, mb, vb, wb, nx)
         } else {
-            self.block_impl::<false>(b, fb, tb, whb, mb, vb, wb, nx)
+            self.block_impl::<false>(lo, fb, tb, whb, mb, vb, wb, nx)
         }
     }
 
@@ -148,7 +151,7 @@ impl GatherPass<'_> {
     #[allow(clippy::too_many_arguments)]
     unsafe fn block_avx2(
         &self,
-        b: usize,
+        lo: usize,
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
@@ -157,14 +160,14 @@ impl GatherPass<'_> {
         wb: &[[f64; 3]],
         nx: NextChunks<'_>,
     ) -> GatherResult {
-        self.block_dispatch(b, fb, tb, whb, mb, vb, wb, nx)
+        self.block_dispatch(lo, fb, tb, whb, mb, vb, wb, nx)
     }
 
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn block_impl<const PER: bool>(
         &self,
-        b: usize,
+        lo: usize,
         fb: &mut [[f64; 3]],
         tb: &mut [[f64; 3]],
         whb: &mut [ContactHistory],
@@ -204,7 +207,6 @@ impl GatherPass<'_> {
             per,
             ..
         } = *self;
-        let lo = b * GATHER_BLOCK;
         let hi = lo + fb.len();
         let mut nwc = 0usize;
         let mut worst = Worst::NONE;
@@ -260,33 +262,35 @@ impl GatherPass<'_> {
         // particle, which mispredicted its end about once per particle (callgrind
         // --branch-sim: 0.83 M of a dense 3930-grain window's 2.2 M mispredicted branches).
         // Dilute: a pair that did not touch has no force stored; its entry reads the zero
-        // slot at the end of pair_out instead (the same +0.0 as a stored zero force, so the
+        // slot in front of pair_out instead (the same +0.0 as a stored zero force, so the
         // same sums), chosen without a branch. The flags are 1 B a pair, so a dilute bed's
         // many untouched pairs cost no scattered 48 B load. Dense: every pair's force is
         // stored (half the listed pairs touch, in no pattern), read directly.
-        let zero = pair_touch.len();
-        // what the unchecked reads below rely on (once a block)
-        assert!(!dilute || (pair_out.len() == zero + 1 && zero == rev_pairs.len()));
+        //
+        // What the unchecked reads below rely on (once a block): every pair of the list has its
+        // owner below its partner (asserted by `build_indices`), so a reverse entry of the
+        // partners lo..hi is a pair k < offsets[hi] (its owner is below hi); the buffers hold at
+        // least those pairs (they may be prefixes: see `sweep`).
+        let owned = offsets[hi.min(rows)];
+        assert!(pair_touch.len() >= owned && pair_out.len() > owned);
         let entries = &rev_pairs[rev_off[0]..rev_off[m]];
         if dilute {
             for &[kp, j] in entries {
                 let kp = kp as usize;
-                debug_assert!(kp < zero);
-                // SAFETY: reverse entries are pair indices (< pair_touch.len() =
-                // pair_out.len() - 1), built together with both in build_indices.
+                debug_assert!(kp < owned);
+                // SAFETY: kp < owned <= pair_touch.len() (above).
                 let touched =
                     0usize.wrapping_sub(usize::from(unsafe { *pair_touch.get_unchecked(kp) }));
-                let slot = zero ^ ((kp ^ zero) & touched);
-                // SAFETY: slot is kp or the zero slot, both < pair_out.len().
+                let slot = (kp + 1) & touched;
+                // SAFETY: slot is kp + 1 <= owned or the zero slot 0, both < pair_out.len().
                 gather_entry(unsafe { pair_out.get_unchecked(slot) }, j, lo, fb, tb);
             }
         } else {
             for &[kp, j] in entries {
-                debug_assert!((kp as usize) < pair_out.len());
-                // SAFETY: reverse entries are pair indices (< pair_out.len()), built together
-                // with pair_out in build_indices.
+                debug_assert!((kp as usize) < owned);
+                // SAFETY: kp + 1 <= owned < pair_out.len() (above).
                 gather_entry(
-                    unsafe { pair_out.get_unchecked(kp as usize) },
+                    unsafe { pair_out.get_unchecked(kp as usize + 1) },
                     j,
                     lo,
                     fb,

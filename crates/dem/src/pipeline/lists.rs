@@ -72,6 +72,16 @@ impl Simulation {
         }
         // every entry is written below (each pair once): no clearing
         self.rev_pairs.resize(np, [0; 2]);
+        // Every partner is above its pair's owner (the lists are built so: row = the lower
+        // index): the one-sweep evaluation and the gather pass's unchecked reads rely on it
+        // (the reverse entries of grains below hi are pairs owned below hi).
+        assert!(
+            partners
+                .iter()
+                .zip(&self.pair_i)
+                .fold(true, |ok, (&j, &i)| ok & (j > i)),
+            "neighbour list with a partner not above its owner"
+        );
         let mut fill = rev_offsets[..n].to_vec();
         for (k, &j) in partners.iter().enumerate() {
             // SAFETY: j < n = fill.len(); fill[j] < rev_offsets[j + 1] <= np = rev_pairs.len()
@@ -83,10 +93,11 @@ impl Simulation {
             }
         }
         // a pair's force is written by the pair pass before it is read (where its touch flag is
-        // set, also written by the pair pass): no clearing; one more slot, never a pair's, holds
-        // the +0.0 force read for the pairs that do not touch
+        // set, also written by the pair pass): no clearing; one more slot in front, never a
+        // pair's (pair k is at k + 1), holds the +0.0 force read for the pairs that do not touch,
+        // so that the forces of the lower owners and the zero slot are one prefix of the buffer
         self.pair_out.resize(np + 1, PairForce::default());
-        self.pair_out[np] = PairForce::default();
+        self.pair_out[0] = PairForce::default();
         self.pair_touch.resize(np, 0);
         if self.shear.len() != np {
             self.shear.resize(np, [0.0; 3]);

@@ -53,6 +53,7 @@ mod lists;
 mod pair_lanes;
 mod pair_pass;
 mod state;
+mod sweep;
 
 pub use checks::{INSERTION_OVERLAP_LIMIT, MAX_NORMAL_STEP_FRACTION};
 pub(crate) use state::State;
@@ -95,8 +96,9 @@ pub struct Simulation {
     /// [pair index, j] in pair order (the partner with each entry lets the gather pass run one
     /// flat loop over a block's entries).
     rev_pairs: Vec<[u32; 2]>,
-    /// Per pair, its share for the partner j (force on i, torque on j), and one last slot that
-    /// stays +0.0 (`pair_touch`); written by the pair pass for the touching pairs only.
+    /// Slot 0 stays +0.0 (read for the pairs that did not touch, `pair_touch`); slot k + 1:
+    /// pair k's share for the partner j (force on i, torque on j), written by the pair pass for
+    /// the touching pairs only.
     pair_out: Vec<PairForce>,
     /// Per pair, 1 when it touched in the last pair pass, else 0: the gather pass reads the
     /// pair's `pair_out` entry only then, the zero slot otherwise (1 B a pair instead of a
@@ -108,9 +110,15 @@ pub struct Simulation {
     /// The scalar wall law forced for every contact (tests, benchmarks); false: the lane law
     /// where the rolling model allows it (`gather_walls`). Not physics: the same bits either way.
     scalar_walls: bool,
+    /// Two passes forced for every evaluation (tests, benchmarks); false: one sweep where it
+    /// pays (`sweep`). Not physics: the same bits either way.
+    two_passes: bool,
     /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
     /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
+    /// Chunk starts of the one-sweep evaluation (`sweep::cut_chunks`), cut in every fused
+    /// evaluation (a few binary searches); kept only for its buffer.
+    sweep_starts: Vec<usize>,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
     /// epsd rolling-torque history of each pair; empty for the other rolling models, which
@@ -234,6 +242,8 @@ impl Simulation {
             pass_mode: None,
             scalar_walls: false,
             block_starts: Vec::new(),
+            sweep_starts: Vec::new(),
+            two_passes: false,
             shear,
             roll,
             spare_pairs: PairList::new(),
@@ -352,6 +362,15 @@ impl Simulation {
     #[doc(hidden)]
     pub fn force_scalar_walls(&mut self, scalar: bool) {
         self.scalar_walls = scalar;
+    }
+
+    /// Run every force evaluation as two passes over the whole bed (true) or, where it pays
+    /// (`sweep::cut_chunks`), a fused one as one sweep over chunks (false, the default); the
+    /// results are the same bits either way (`tests/threads_bit_identical.rs`); for tests and
+    /// benchmarks.
+    #[doc(hidden)]
+    pub fn force_two_passes(&mut self, two: bool) {
+        self.two_passes = two;
     }
 
     /// Start (Some) or stop (None) the vibration of all walls at the current time. The walls
