@@ -303,6 +303,10 @@ pub(super) fn run(
     }
 }
 
+/// Spins of a thread waiting for a lower chunk's pairing before it yields its core.
+/// (~16 us of PAUSE on this host's Zen 4, against ~40 us for a 700-grain chunk's pairing).
+const SPINS_BEFORE_YIELD: u32 = 1 << 10;
+
 /// Runs `pair(c)` and then `gather(c, pair's result)` for every chunk `c < nc` on the current
 /// rayon pool's threads, `gather(c, _)` only once `pair` has returned for every chunk up to c;
 /// returns the gathers' results in chunk order and the seconds spent in each, summed over the
@@ -342,12 +346,14 @@ fn wavefront<P: Send, G: Send>(
             let mut pending: VecDeque<(usize, P)> = VecDeque::new();
             let (mut t_pair, mut t_gather) = (0.0, 0.0);
             let mut taking = true;
+            let mut spins = 0u32;
             loop {
                 // gather every chunk taken here whose lower chunks are all paired
                 while pending.front().is_some_and(|&(c, _)| lower_paired(c)) {
                     let t0 = Instant::now();
                     let (c, p) = pending.pop_front().expect("front exists");
                     results.push((c, gather(c, p)));
+                    spins = 0;
                     t_gather += t0.elapsed().as_secs_f64();
                 }
                 if taking {
@@ -357,6 +363,7 @@ fn wavefront<P: Send, G: Send>(
                         let p = pair(c);
                         paired[c].store(true, Ordering::Release);
                         pending.push_back((c, p));
+                        spins = 0;
                         t_pair += t0.elapsed().as_secs_f64();
                         continue;
                     }
@@ -365,7 +372,15 @@ fn wavefront<P: Send, G: Send>(
                 if pending.is_empty() {
                     break;
                 }
-                std::hint::spin_loop();
+                // wait: spin briefly (the lower chunk's pairing is usually microseconds
+                // away), then yield, in case its thread shares this core (more threads
+                // than cores) and waits for it
+                spins += 1;
+                if spins < SPINS_BEFORE_YIELD {
+                    std::hint::spin_loop();
+                } else {
+                    std::thread::yield_now();
+                }
             }
             (results, t_pair, t_gather)
         })
