@@ -111,6 +111,15 @@ fn consistent(state: &State) -> Result<(), DemError> {
     {
         return bad("neighbour list");
     }
+    // the lists are built with each pair in the row of its lower index; the force evaluation
+    // relies on it (pipeline::sweep), `build_indices` asserts it
+    if off.windows(2).enumerate().any(|(i, w)| {
+        state.pair_partners[w[0]..w[1]]
+            .iter()
+            .any(|&j| j as usize <= i)
+    }) {
+        return bad("neighbour list with a partner not above its owner");
+    }
     let nw = crate::walls::Walls::from_container(&state.cfg.container).len();
     if state.wall_hist.len() != n * nw {
         return bad("wall contact histories do not match the particles");
@@ -153,4 +162,60 @@ fn checked_payload(bytes: &[u8]) -> Result<&[u8], DemError> {
         )));
     }
     Ok(payload)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Container, MaterialParams, Region, RollingModel, SimConfig};
+
+    /// A checkpoint whose neighbour list has a pair in the row of its higher index (a forged
+    /// or foreign file with a valid checksum) is refused with a checkpoint error, before the
+    /// restored simulation is built (whose evaluation would rely on the order).
+    #[test]
+    fn a_pair_in_its_higher_row_is_refused() {
+        let cfg = SimConfig {
+            materials: vec![MaterialParams::table1()],
+            wall_material: 0,
+            rolling_model: RollingModel::None,
+            container: Container::Box {
+                lo: [0.0; 3],
+                hi: [0.05; 3],
+                open_top: false,
+                periodic: Vec::new(),
+            },
+            gravity: [0.0, 0.0, -9.81],
+            fluid: None,
+            dt: 1e-5,
+            seed: 7,
+            limit_force: false,
+            max_overlap_fraction: None,
+            skin: None,
+        };
+        let mut sim = Simulation::new(cfg).unwrap();
+        let region = Region::Box {
+            lo: [0.0; 3],
+            hi: [0.05; 3],
+        };
+        sim.insert_random(&[0.004; 40], &[0; 40], &region, 2000, [0.0; 3])
+            .unwrap();
+        sim.run(200).unwrap();
+        let mut state = sim.state_for_save();
+        assert!(consistent(&state).is_ok());
+        // the first row with a pair: move its first partner below the row
+        let row = (0..state.pair_offsets.len() - 1)
+            .find(|&i| state.pair_offsets[i + 1] > state.pair_offsets[i] && i > 0)
+            .expect("a row with pairs above row 0");
+        state.pair_partners[state.pair_offsets[row]] = 0;
+        let payload = bincode::serialize(&state).unwrap();
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+        bytes.extend_from_slice(&payload);
+        match Simulation::restore(&bytes) {
+            Err(DemError::Checkpoint(m)) => assert!(m.contains("not above its owner"), "{m}"),
+            Err(e) => panic!("another error: {e}"),
+            Ok(_) => panic!("restored"),
+        }
+    }
 }
