@@ -8,6 +8,7 @@ from typing import Annotated
 
 import typer
 
+from ..workflows.demo_scenario import DEMO_GRAINS
 from ._app import app, err_console, fail, guard, out_console
 from ._options import MAX_THREADS
 
@@ -126,7 +127,7 @@ def _print_summary(snap, path: Path) -> None:
 def demo(
     outdir: Annotated[Path, typer.Option("-o", "--outdir", help="output folder")] = Path("gravelbed-demo"),
     threads: Annotated[int | None, typer.Option("--threads", min=1, max=MAX_THREADS)] = None,
-    grains: Annotated[int, typer.Option("--grains", min=50, help="number of grains")] = 2500,
+    grains: Annotated[int, typer.Option("--grains", min=50, help="number of grains")] = DEMO_GRAINS,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
     """Pack a small poured gravel bed in water, print its porosity and draw it (about 30 s on 2 cores)."""

@@ -17,45 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ..progress import Progress
+from .demo_scenario import DEMO_GRAINS, DEMO_SCENARIO
 
-__all__ = ["DEMO_SCENARIO", "measure_porosity", "planar_porosity_profile", "draw", "run_demo"]
-
-DEMO_SCENARIO = """\
-# gravelbed demo: a small poured bed of log-normal gravel in water (Table-1 materials).
-[simulation]
-seed = 2021
-rayleigh_fraction = 0.15
-
-[[materials]]
-name = "gravel"          # Table 1: 2350 kg/m3, E = 5e6 Pa, nu = 0.45, mu = 0.35, e = 0.4
-
-[container]
-kind = "box"
-lo = [0.0, 0.0, 0.0]
-hi = [0.07, 0.07, 0.30]
-open_top = true
-
-[fluid]
-density = 1000.0
-dynamic_viscosity = 1.0e-3
-drag = true
-
-[[stages]]
-type = "insert"
-name = "pour"
-gsd = { kind = "lognormal", d_m = 0.006, sigma_g = 1.25, truncate_sigma = 2.0 }
-count = 2500
-
-[[stages]]
-type = "settle"
-name = "settle"
-max_time = 3.0
-min_time = 0.3
-
-[output]
-snapshot = "snapshot.h5"
-checkpoint_interval = 30.0
-"""
+__all__ = ["DEMO_GRAINS", "DEMO_SCENARIO", "measure_porosity", "planar_porosity_profile", "draw", "run_demo"]
 
 
 def measure_porosity(snap, margin: float) -> float:
@@ -168,7 +132,7 @@ def run_demo(
     ----------
     outdir : folder of the snapshot, the scenario and ``demo.png``
     threads : worker threads (default: the scenario's)
-    grains : number of grains (default 2500)
+    grains : number of grains (default :data:`DEMO_GRAINS`)
     progress : progress sink of the packing (default: silent)
     log : receives the two lines the demo reports (what it pours; the porosity and the files written)
     """
@@ -181,7 +145,7 @@ def run_demo(
 
     out = Path(outdir)
     started = time.time() - 1.0  # file times have a coarse resolution on some file systems
-    text = DEMO_SCENARIO if grains is None else DEMO_SCENARIO.replace("count = 2500", f"count = {grains}")
+    text = DEMO_SCENARIO if grains is None else _with_count(DEMO_SCENARIO, grains)
     scn = Scenario.from_toml_string(text, source="demo")
     if threads is not None:
         scn = scn.model_copy(update={"simulation": scn.simulation.model_copy(update={"threads": threads})})
@@ -220,10 +184,15 @@ def run_demo(
 
 def _is_demo_scenario(path: Path) -> bool:
     """Whether ``path`` holds a scenario the demo wrote (its text, with any grain count)."""
-    import re
-
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         return False
-    return re.sub(r"count = \d+", "count = 2500", text, count=1) == DEMO_SCENARIO
+    return _with_count(text, DEMO_GRAINS) == DEMO_SCENARIO
+
+
+def _with_count(text: str, grains: int) -> str:
+    """``text`` with its first ``count = N`` line's N replaced by ``grains``."""
+    import re
+
+    return re.sub(r"count = \d+", f"count = {grains}", text, count=1)
