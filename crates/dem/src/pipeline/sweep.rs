@@ -52,11 +52,7 @@ pub(super) fn cut_chunks(
     starts: &mut Vec<usize>,
 ) -> bool {
     starts.clear();
-    if n == 0
-        || (threads > 1
-            && n > threads * GRAINS_PER_THREAD_MAX
-            && std::env::var("GB_SWEEP_ALL").is_err())
-    {
+    if n == 0 || (threads > 1 && n > threads * GRAINS_PER_THREAD_MAX) {
         return false;
     }
     starts.push(0);
