@@ -299,6 +299,17 @@ pub(super) fn run(
     }
 }
 
+/// Sets its flag when dropped while its thread unwinds from a panic (in a pairing or a gather).
+struct RaiseOnPanic<'a>(&'a AtomicBool);
+
+impl Drop for RaiseOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::Release);
+        }
+    }
+}
+
 /// Spins of a thread waiting for a lower chunk's pairing before it yields its core.
 /// (~16 us of PAUSE on this host's Zen 4, against ~40 us for a 700-grain chunk's pairing).
 const SPINS_BEFORE_YIELD: u32 = 1 << 10;
@@ -332,12 +343,14 @@ fn wavefront<P: Send, G: Send>(
         }
         let _ = prefix.compare_exchange_weak(p, p + 1, Ordering::AcqRel, Ordering::Relaxed);
     };
+    let aborted = AtomicBool::new(false);
     // one task per thread of the pool, started as rayon shares out work (rayon::broadcast
     // instead waits until every thread of the pool has run its task, which a pool busy with
     // other work would hold up; measured no faster here)
     let per_thread: Vec<_> = (0..rayon::current_num_threads())
         .into_par_iter()
         .map(|_| {
+            let _on_panic = RaiseOnPanic(&aborted);
             let mut results: Vec<(usize, G)> = Vec::new();
             let mut pending: VecDeque<(usize, P)> = VecDeque::new();
             let (mut t_pair, mut t_gather) = (0.0, 0.0);
@@ -365,7 +378,9 @@ fn wavefront<P: Send, G: Send>(
                     }
                     taking = false;
                 }
-                if pending.is_empty() {
+                // done; or another thread panicked (its chunk will never be paired: stop
+                // waiting, rayon raises the panic once every task has returned)
+                if pending.is_empty() || aborted.load(Ordering::Acquire) {
                     break;
                 }
                 // wait: spin briefly (the lower chunk's pairing is usually microseconds
@@ -445,6 +460,34 @@ mod tests {
             });
             assert_eq!(results, (0..nc).collect::<Vec<_>>());
             assert!(gathered.iter().all(|g| g.load(Ordering::SeqCst) == 1));
+        }
+    }
+
+    /// A panic in a chunk's pairing reaches the caller instead of leaving the other threads
+    /// waiting for that chunk for ever; on 1 to 4 threads.
+    #[test]
+    fn a_panicking_pairing_is_raised_not_waited_for() {
+        for threads in 1..=4 {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| {
+                    wavefront(
+                        6,
+                        |c| {
+                            if c == 1 {
+                                std::thread::sleep(Duration::from_millis(20));
+                                panic!("pairing of chunk 1 fails");
+                            }
+                            c
+                        },
+                        |_, p| p,
+                    )
+                })
+            }));
+            assert!(r.is_err(), "{threads} threads: no panic raised");
         }
     }
 }
