@@ -130,7 +130,7 @@ def demo(
     grains: Annotated[int, typer.Option("--grains", min=50, help="number of grains")] = DEMO_GRAINS,
     quiet: Annotated[bool, typer.Option("--quiet", "-q")] = False,
 ) -> None:
-    """Pack a small poured gravel bed in water, print its porosity and draw it (about 30 s on 2 cores)."""
+    """Pack a small poured gravel bed in water, print its porosity and draw it (about 15 s on 2 cores)."""
 
     def go():
         from ..progress import NullProgress

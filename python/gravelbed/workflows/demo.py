@@ -4,7 +4,7 @@ About 2500 log-normal gravel grains (geometric mean 6 mm, σg = 1.25, truncated 
 paper's Table-1 materials are dropped in water (buoyancy and drag) into a 7 × 7 cm box and settle. The
 interior porosity is measured in a box one largest-grain diameter away from the walls, the floor and the
 bed surface (volume of the spheres clipped to that box / its volume; :func:`measure_porosity`). Takes about
-30 s on 2 cores (31 s measured). Writes ``scenario.toml``, ``snapshot.h5``, the checkpoint and ``demo.png``
+15 s on 2 cores (11–13 s measured). Writes ``scenario.toml``, ``snapshot.h5``, the checkpoint and ``demo.png``
 into the output folder and names every file it wrote.
 """
 
