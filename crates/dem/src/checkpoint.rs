@@ -13,6 +13,7 @@
 use bincode::Options;
 
 use crate::error::DemError;
+use crate::neighbors::PairList;
 use crate::pipeline::{Simulation, State};
 
 /// Serde adapter storing a value as JSON text (f64 round trip exact: serde_json
@@ -113,11 +114,7 @@ fn consistent(state: &State) -> Result<(), DemError> {
     }
     // the lists are built with each pair in the row of its lower index; the force evaluation
     // relies on it (pipeline::sweep), `build_indices` asserts it
-    if off.windows(2).enumerate().any(|(i, w)| {
-        state.pair_partners[w[0]..w[1]]
-            .iter()
-            .any(|&j| j as usize <= i)
-    }) {
+    if !PairList::partners_above_rows(off, &state.pair_partners) {
         return bad("neighbour list with a partner not above its owner");
     }
     let nw = crate::walls::Walls::from_container(&state.cfg.container).len();

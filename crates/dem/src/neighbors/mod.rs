@@ -115,6 +115,17 @@ impl PairList {
         self.offsets.len().saturating_sub(1)
     }
 
+    /// Whether every partner j of the rows `offsets` (CSR over `partners`, as the fields) is
+    /// above its row i, as the builders make them: what the force evaluation's sweep relies on
+    /// (a pair is owned by its lower index). `offsets` must be ascending and end at
+    /// `partners.len()`.
+    pub fn partners_above_rows(offsets: &[usize], partners: &[u32]) -> bool {
+        offsets
+            .windows(2)
+            .enumerate()
+            .all(|(i, w)| partners[w[0]..w[1]].iter().all(|&j| j as usize > i))
+    }
+
     /// Partners j > i of particle i, ascending.
     pub fn partners_of(&self, i: usize) -> &[u32] {
         &self.partners[self.offsets[i]..self.offsets[i + 1]]

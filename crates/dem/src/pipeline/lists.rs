@@ -6,6 +6,7 @@ use super::pair_pass::PairForce;
 use super::{sub, Simulation, DEFAULT_SKIN_FRACTION};
 use crate::config::RollingModel;
 use crate::contact::ContactHistory;
+use crate::neighbors::PairList;
 use rayon::prelude::*;
 
 /// Sort particles spatially (Morton order) every this many neighbour-list rebuilds.
@@ -76,10 +77,7 @@ impl Simulation {
         // index): the one-sweep evaluation and the gather pass's unchecked reads rely on it
         // (the reverse entries of grains below hi are pairs owned below hi).
         assert!(
-            partners
-                .iter()
-                .zip(&self.pair_i)
-                .fold(true, |ok, (&j, &i)| ok & (j > i)),
+            PairList::partners_above_rows(offsets, partners),
             "neighbour list with a partner not above its owner"
         );
         let mut fill = rev_offsets[..n].to_vec();

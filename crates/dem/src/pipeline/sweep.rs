@@ -418,6 +418,13 @@ mod tests {
     use super::*;
     use std::time::Duration;
 
+    fn pool(threads: usize) -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+    }
+
     /// Every chunk is paired once and gathered once, in chunk order, and no gather starts
     /// before every chunk up to its own is paired — also when the lowest chunk's pairing is
     /// slow, so that the other threads reach their gathers first (without the wait, chunk 1's
@@ -425,10 +432,7 @@ mod tests {
     #[test]
     fn gathers_wait_for_the_lower_pairings() {
         for threads in 1..=4 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = pool(threads);
             let nc = 7;
             let done: Vec<AtomicBool> = (0..nc).map(|_| AtomicBool::new(false)).collect();
             let gathered: Vec<AtomicUsize> = (0..nc).map(|_| AtomicUsize::new(0)).collect();
@@ -468,10 +472,7 @@ mod tests {
     #[test]
     fn a_panicking_pairing_is_raised_not_waited_for() {
         for threads in 1..=4 {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
+            let pool = pool(threads);
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 pool.install(|| {
                     wavefront(
