@@ -5,7 +5,7 @@
 
 use super::gather_pass::{self, GatherPass, GATHER_BLOCK};
 use super::pair_pass::{self, PairPass};
-use super::{sub, Simulation};
+use super::{split_front, sub, Simulation};
 use crate::config::RollingModel;
 use crate::contact::ContactSettings;
 use crate::error::DemError;
@@ -321,20 +321,19 @@ impl Simulation {
                 for w in starts.windows(2) {
                     let (lo, hi) = (w[0], w[1]);
                     let len = offsets[hi.min(rows)] - offsets[lo.min(rows)];
-                    let (fb, rf) = std::mem::take(&mut rest_f).split_at_mut(hi - lo);
-                    let (tb, rt) = std::mem::take(&mut rest_t).split_at_mut(hi - lo);
-                    let (o, ro) = std::mem::take(&mut rest_out).split_at_mut(len);
-                    let (tf, rtf) = std::mem::take(&mut rest_tf).split_at_mut(len);
-                    let (h, rh) = std::mem::take(&mut rest_h).split_at_mut(len);
                     let len_r = len.min(rest_r.len()); // rest_r is empty unless epsd
-                    let (r, rr) = std::mem::take(&mut rest_r).split_at_mut(len_r);
-                    rest_f = rf;
-                    rest_t = rt;
-                    rest_out = ro;
-                    rest_tf = rtf;
-                    rest_h = rh;
-                    rest_r = rr;
-                    blocks.push((lo, hi, fb, tb, (o, tf), h, r));
+                    blocks.push((
+                        lo,
+                        hi,
+                        split_front(&mut rest_f, hi - lo),
+                        split_front(&mut rest_t, hi - lo),
+                        (
+                            split_front(&mut rest_out, len),
+                            split_front(&mut rest_tf, len),
+                        ),
+                        split_front(&mut rest_h, len),
+                        split_front(&mut rest_r, len_r),
+                    ));
                 }
             }
             self.block_starts = starts;

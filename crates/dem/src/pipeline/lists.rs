@@ -3,7 +3,7 @@
 //! the wall-loop skip.
 
 use super::pair_pass::PairForce;
-use super::{sub, Simulation, DEFAULT_SKIN_FRACTION};
+use super::{split_front, sub, Simulation, DEFAULT_SKIN_FRACTION};
 use crate::config::RollingModel;
 use crate::contact::ContactHistory;
 use crate::neighbors::PairList;
@@ -41,9 +41,7 @@ impl Simulation {
             let mut rest = &mut self.pair_i[..];
             for lo in (0..rows).step_by(OWNER_ROWS) {
                 let hi = (lo + OWNER_ROWS).min(rows);
-                let (b, r) = std::mem::take(&mut rest).split_at_mut(offsets[hi] - offsets[lo]);
-                rest = r;
-                blocks.push((lo, hi, b));
+                blocks.push((lo, hi, split_front(&mut rest, offsets[hi] - offsets[lo])));
             }
             blocks.into_par_iter().for_each(|(lo, hi, b)| {
                 let base = offsets[lo];

@@ -159,6 +159,14 @@ pub struct Simulation {
     seconds: PhaseSeconds,
 }
 
+/// The first `len` elements of `rest`, which keeps the others: carves a buffer into the
+/// disjoint slices of the blocks or chunks that threads write.
+fn split_front<'a, T>(rest: &mut &'a mut [T], len: usize) -> &'a mut [T] {
+    let (a, r) = std::mem::take(rest).split_at_mut(len);
+    *rest = r;
+    a
+}
+
 #[inline(always)]
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]

@@ -24,6 +24,7 @@
 
 use super::gather_pass::{self, GatherPass, GatherResult, GATHER_BLOCK};
 use super::pair_pass::{self, BlockResult, PairForce, PairPass};
+use super::split_front;
 use crate::contact::ContactHistory;
 use rayon::prelude::*;
 use std::collections::VecDeque;
@@ -157,13 +158,6 @@ impl PairBuffers {
     }
 }
 
-/// The first `len` elements of `rest`, which keeps the others.
-fn cut<'a, T>(rest: &mut &'a mut [T], len: usize) -> &'a mut [T] {
-    let (a, r) = std::mem::take(rest).split_at_mut(len);
-    *rest = r;
-    a
-}
-
 /// What the sweep returns: the pair and gather results merged in chunk order, and the seconds
 /// spent in each pass, summed over the threads and divided by their number.
 pub(super) struct Swept {
@@ -215,15 +209,15 @@ pub(super) fn run(
             let (o0, o1) = pairs_of(lo, hi);
             let m = hi - lo;
             slots.push(Mutex::new(Some(Chunk {
-                f: cut(&mut f, m),
-                torque: cut(&mut torque, m),
-                shear: cut(&mut shear, o1 - o0),
-                roll: cut(&mut roll, if epsd_roll { o1 - o0 } else { 0 }),
-                wall_hist: cut(&mut wall_hist, m * nwb),
-                wall_mask: cut(&mut wall_mask, m),
-                x_next: cut(&mut x_next, m),
-                v_next: cut(&mut v_next, m),
-                w_next: cut(&mut w_next, m),
+                f: split_front(&mut f, m),
+                torque: split_front(&mut torque, m),
+                shear: split_front(&mut shear, o1 - o0),
+                roll: split_front(&mut roll, if epsd_roll { o1 - o0 } else { 0 }),
+                wall_hist: split_front(&mut wall_hist, m * nwb),
+                wall_mask: split_front(&mut wall_mask, m),
+                x_next: split_front(&mut x_next, m),
+                v_next: split_front(&mut v_next, m),
+                w_next: split_front(&mut w_next, m),
             })));
         }
     }
