@@ -4,13 +4,15 @@
 //! as one sweep over chunks (`pipeline::sweep`: on one thread chunks of 1024 grains, on
 //! several one chunk per thread, each thread's gathers waiting for the lower chunks' pair
 //! passes), else as two passes over the whole bed (`Simulation::force_two_passes`): this
-//! holds the sweep, on one and on several threads, to the two passes' bits. Tolerance: exact
-//! equality of every f64 bit.
+//! holds the sweep, on one and on several threads, to the two passes' bits, also with every
+//! chunk's gather split into its own blocks (right after its pair pass) and the others (after
+//! the lower chunks'), which a thread does when a lower chunk is still being paired
+//! (`Simulation::force_split_gathers`). Tolerance: exact equality of every f64 bit.
 mod common;
 use common::*;
 use gravelbed_dem::{Container, Region, RollingModel, Simulation};
 
-fn run(threads: usize, rolling: RollingModel, two_passes: bool) -> Vec<u8> {
+fn run(threads: usize, rolling: RollingModel, two_passes: bool, split: bool) -> Vec<u8> {
     let mut cfg = config(material(0.4, 0.35), 3e-5);
     cfg.container = Container::Cylinder {
         center: [0.0, 0.0],
@@ -25,6 +27,7 @@ fn run(threads: usize, rolling: RollingModel, two_passes: bool) -> Vec<u8> {
     cfg.materials[0].rolling_damping = 0.3;
     let mut sim = Simulation::new(cfg).unwrap();
     sim.force_two_passes(two_passes);
+    sim.force_split_gathers(split);
     let n = 3000;
     let radii: Vec<f64> = (0..n)
         .map(|k| if k % 4 == 0 { 0.004 } else { 0.0015 })
@@ -43,12 +46,20 @@ fn run(threads: usize, rolling: RollingModel, two_passes: bool) -> Vec<u8> {
 #[test]
 fn one_two_four_threads_identical() {
     for rolling in [RollingModel::None, RollingModel::Epsd] {
-        let a = run(1, rolling, false);
-        for (threads, two_passes) in [(2, false), (4, false), (2, true), (4, true)] {
-            let b = run(threads, rolling, two_passes);
+        let a = run(1, rolling, false, false);
+        for (threads, two_passes, split) in [
+            (1, false, true),
+            (2, false, false),
+            (2, false, true),
+            (4, false, false),
+            (2, true, false),
+            (4, true, false),
+        ] {
+            let b = run(threads, rolling, two_passes, split);
             assert!(
                 a == b,
-                "1 vs {threads} threads differ ({rolling:?}, two passes: {two_passes})"
+                "1 vs {threads} threads differ ({rolling:?}, two passes: {two_passes}, \
+                 split gathers: {split})"
             );
         }
     }

@@ -3,7 +3,7 @@
 //! [`super::sweep`]), their counters and worst contacts ([`Worst`]) reduced in a fixed order,
 //! and the safety verdict.
 
-use super::gather_pass::{self, GatherPass, GATHER_BLOCK};
+use super::gather_pass::{self, GatherPass, PairShares, GATHER_BLOCK};
 use super::pair_pass::{self, PairPass};
 use super::{split_front, sub, Simulation};
 use crate::config::RollingModel;
@@ -224,8 +224,7 @@ impl Simulation {
         }
         // the pair buffers are set where the pass runs (after the pair pass has written them)
         let gp0 = GatherPass {
-            pair_out: &[],
-            pair_touch: &[],
+            pairs: PairShares::NONE,
             dilute,
             offsets,
             rows,
@@ -274,6 +273,7 @@ impl Simulation {
                 rows,
                 n,
                 rayon::current_num_threads(),
+                &mut self.sweep_balance,
                 &mut sweep_starts,
             );
         let (pairs, gathered) = if sweep {
@@ -296,9 +296,12 @@ impl Simulation {
                     w_next: &mut self.w_next,
                 },
                 &sweep_starts,
+                self.split_gathers,
             );
             self.seconds.pairs += swept.pair_seconds;
             self.seconds.gather_walls += swept.gather_seconds;
+            self.sweep_balance
+                .learn(offsets, rows, &sweep_starts, &swept.chunk_seconds);
             (swept.pairs, swept.gathered)
         } else {
             let mut starts = std::mem::take(&mut self.block_starts);
@@ -347,8 +350,7 @@ impl Simulation {
             let t_gather = Instant::now();
             self.seconds.pairs += (t_gather - t_pairs).as_secs_f64();
             let gp = GatherPass {
-                pair_out: &self.pair_out,
-                pair_touch: &self.pair_touch,
+                pairs: PairShares::whole(&self.pair_out, &self.pair_touch),
                 ..gp0
             };
             // Blocks of GATHER_BLOCK particles, each a plain sequential loop (one rayon task per

@@ -12,20 +12,112 @@ use crate::integrate::Top2;
 use crate::material::MaterialTable;
 use crate::periodic::Periodic;
 use crate::walls::EscapeTest;
+use std::marker::PhantomData;
 
 /// Particles per task of the gather (+ walls + final kick) pass: 128 (was 256) gives a
 /// 1000-grain bed 8 tasks, so that work stealing can even out grains near walls (several wall
 /// contacts) against grains in the interior.
 pub(super) const GATHER_BLOCK: usize = 128;
 
+/// The pair forces a gather reads: `Simulation::pair_out` (the zero slot, then each pair's
+/// share for its partner) and `pair_touch` (a flag per pair, read in a
+/// [`dilute`](GatherPass::dilute) pass: where clear, the pair's force is the zero slot), as
+/// raw parts, because in a sweep (`sweep`) a chunk's grains may be gathered while other threads
+/// still write the forces of pairs those grains do not have: a slice over the whole buffer
+/// would claim those too. Reads go through [`force`](Self::force) and
+/// [`touched`](Self::touched) one element at a time.
+#[derive(Clone, Copy)]
+pub(super) struct PairShares<'a> {
+    out: *const PairForce,
+    touch: *const u8,
+    /// Pairs `first..owned` may be read (and the zero slot).
+    first: usize,
+    owned: usize,
+    _buffers: PhantomData<&'a [PairForce]>,
+}
+
+// SAFETY: the parts are only read, and only the elements the constructor's contract says are
+// written before and not written while the value lives ([`PairShares::from_raw`]).
+unsafe impl Send for PairShares<'_> {}
+unsafe impl Sync for PairShares<'_> {}
+
+impl<'a> PairShares<'a> {
+    /// None readable (the gather's template before the pair pass has run).
+    pub(super) const NONE: PairShares<'static> = PairShares {
+        out: std::ptr::null(),
+        touch: std::ptr::null(),
+        first: 0,
+        owned: 0,
+        _buffers: PhantomData,
+    };
+
+    /// The whole buffers, every pair readable (the two passes: the pair pass is done).
+    pub(super) fn whole(out: &'a [PairForce], touch: &'a [u8]) -> Self {
+        assert!(
+            out.len() == touch.len() + 1,
+            "the zero slot, then one force a pair"
+        );
+        PairShares {
+            out: out.as_ptr(),
+            touch: touch.as_ptr(),
+            first: 0,
+            owned: touch.len(),
+            _buffers: PhantomData,
+        }
+    }
+
+    /// Pairs `first..owned` of the buffers at `out` (the zero slot, then the pairs) and
+    /// `touch`.
+    ///
+    /// # Safety
+    /// `out` points at `owned + 1` or more forces and `touch` at `owned` or more flags, valid
+    /// for `'a`; the zero slot and the forces and flags of the pairs `first..owned` are written
+    /// before and not written during `'a`; and the value is given only to gathers of grains
+    /// whose reverse entries are all pairs in `first..owned` ([`lowest_pair`] at
+    /// least `first`, partners below the block end, so pairs below `owned`).
+    pub(super) unsafe fn from_raw(
+        out: *const PairForce,
+        touch: *const u8,
+        first: usize,
+        owned: usize,
+    ) -> Self {
+        PairShares {
+            out,
+            touch,
+            first,
+            owned,
+            _buffers: PhantomData,
+        }
+    }
+
+    /// Pair k's touch flag (0 or 1).
+    ///
+    /// # Safety
+    /// `first <= k < owned`.
+    #[inline(always)]
+    unsafe fn touched(&self, k: usize) -> u8 {
+        debug_assert!(self.first <= k && k < self.owned);
+        // SAFETY: k is readable (the caller), within the flags (from_raw / whole).
+        unsafe { *self.touch.add(k) }
+    }
+
+    /// The force in slot `s`: 0, the zero slot, or k + 1 for pair k.
+    ///
+    /// # Safety
+    /// `s == 0` or `first < s <= owned`.
+    #[inline(always)]
+    unsafe fn force(&self, s: usize) -> &'a PairForce {
+        debug_assert!(s == 0 || (self.first < s && s <= self.owned));
+        // SAFETY: slot s is readable (the caller), within the forces (from_raw / whole).
+        unsafe { &*self.out.add(s) }
+    }
+}
+
 /// Read-only inputs of the per-particle pass (body forces, reverse pairs, walls, final kick).
 pub(super) struct GatherPass<'a> {
-    /// The zero slot, then each pair's share for its partner (`Simulation::pair_out`): the
-    /// whole buffer, or (`sweep`) the prefix of the pairs owned below the block's end.
-    pub(super) pair_out: &'a [PairForce],
-    /// Touch flag per pair (`Simulation::pair_touch`; the whole buffer or the same prefix),
-    /// read in a [`dilute`](Self::dilute) pass: where clear, the pair's force is the zero slot.
-    pub(super) pair_touch: &'a [u8],
+    /// The pair forces this pass may read: all of them (two passes), or (`sweep`) those of the
+    /// pairs owned in or below the chunk being gathered.
+    pub(super) pairs: PairShares<'a>,
     /// The pair pass ran dilute (set the touch flags, stored no zero forces).
     pub(super) dilute: bool,
     /// Row offsets of the pair list: a particle without own pairs has no pair-pass sums in
@@ -100,6 +192,23 @@ pub(super) fn merge_blocks(a: GatherResult, b: GatherResult) -> GatherResult {
 /// step's second half kick, which the caller swaps into the particles (x_next unused). The
 /// pass never writes v and omega themselves, so that it can share them with a pair pass.
 type NextChunks<'b> = (&'b mut [[f64; 3]], &'b mut [[f64; 3]], &'b mut [[f64; 3]]);
+
+/// The lowest pair index among the reverse entries (`rev_offsets`, `rev_pairs`: as
+/// [`GatherPass`]) of the grains `lo..hi`, `usize::MAX` when they have none. Pairs are numbered
+/// in owner order (CSR rows), so the lowest pair is at or above `offsets[s]` exactly when every
+/// pair of these grains is owned at or above grain s.
+pub(super) fn lowest_pair(
+    rev_offsets: &[usize],
+    rev_pairs: &[[u32; 2]],
+    lo: usize,
+    hi: usize,
+) -> usize {
+    rev_pairs[rev_offsets[lo]..rev_offsets[hi]]
+        .iter()
+        .map(|e| e[0] as usize)
+        .min()
+        .unwrap_or(usize::MAX)
+}
 
 impl GatherPass<'_> {
     /// The block of particles `lo..lo + fb.len()` (at most [`GATHER_BLOCK`]) of the
@@ -177,8 +286,7 @@ impl GatherPass<'_> {
         nx: NextChunks<'_>,
     ) -> GatherResult {
         let GatherPass {
-            pair_out,
-            pair_touch,
+            pairs,
             dilute,
             offsets,
             rows,
@@ -269,33 +377,25 @@ impl GatherPass<'_> {
         //
         // What the unchecked reads below rely on (once a block): every pair of the list has its
         // owner below its partner (asserted by `build_indices`), so a reverse entry of the
-        // partners lo..hi is a pair k < offsets[hi] (its owner is below hi); the buffers hold at
-        // least those pairs (they may be prefixes: see `sweep`).
+        // partners lo..hi is a pair k < offsets[hi] (its owner is below hi), readable when
+        // offsets[hi] <= pairs.owned; and (`PairShares::from_raw`, the caller's) none of them
+        // is below pairs.first.
         let owned = offsets[hi.min(rows)];
-        assert!(pair_touch.len() >= owned && pair_out.len() > owned);
+        assert!(owned <= pairs.owned);
         let entries = &rev_pairs[rev_off[0]..rev_off[m]];
         if dilute {
             for &[kp, j] in entries {
                 let kp = kp as usize;
-                debug_assert!(kp < owned);
-                // SAFETY: kp < owned <= pair_touch.len() (above).
-                let touched =
-                    0usize.wrapping_sub(usize::from(unsafe { *pair_touch.get_unchecked(kp) }));
+                // SAFETY: first <= kp < owned <= pairs.owned (above).
+                let touched = 0usize.wrapping_sub(usize::from(unsafe { pairs.touched(kp) }));
                 let slot = (kp + 1) & touched;
-                // SAFETY: slot is kp + 1 <= owned or the zero slot 0, both < pair_out.len().
-                gather_entry(unsafe { pair_out.get_unchecked(slot) }, j, lo, fb, tb);
+                // SAFETY: slot is kp + 1 (first < kp + 1 <= owned) or the zero slot 0.
+                gather_entry(unsafe { pairs.force(slot) }, j, lo, fb, tb);
             }
         } else {
             for &[kp, j] in entries {
-                debug_assert!((kp as usize) < owned);
-                // SAFETY: kp + 1 <= owned < pair_out.len() (above).
-                gather_entry(
-                    unsafe { pair_out.get_unchecked(kp as usize + 1) },
-                    j,
-                    lo,
-                    fb,
-                    tb,
-                );
+                // SAFETY: first < kp + 1 <= owned <= pairs.owned (above).
+                gather_entry(unsafe { pairs.force(kp as usize + 1) }, j, lo, fb, tb);
             }
         }
         // then the walls, added last as before (a loop of its own: with the wall call in the

@@ -113,12 +113,19 @@ pub struct Simulation {
     /// Two passes forced for every evaluation (tests, benchmarks); false: one sweep where it
     /// pays (`sweep`). Not physics: the same bits either way.
     two_passes: bool,
+    /// Every chunk of a sweep gathers its own blocks first and the others after, also where
+    /// the lower chunks are paired already (tests: the split on any thread count); false: only
+    /// where a lower chunk is not paired yet. Not physics: the same bits either way.
+    split_gathers: bool,
     /// Owner starts of the pair-pass blocks of the current list (empty: not cut yet; emptied
     /// by `build_indices` whenever the list changes).
     block_starts: Vec<usize>,
     /// Chunk starts of the one-sweep evaluation (`sweep::cut_chunks`), cut in every fused
     /// evaluation (a few binary searches); kept only for its buffer.
     sweep_starts: Vec<usize>,
+    /// Where a sweep on several threads cuts the bed, learnt from the chunks' times (speed
+    /// only: not in a checkpoint, the results do not depend on it).
+    sweep_balance: sweep::Balance,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
     /// epsd rolling-torque history of each pair; empty for the other rolling models, which
@@ -251,7 +258,9 @@ impl Simulation {
             scalar_walls: false,
             block_starts: Vec::new(),
             sweep_starts: Vec::new(),
+            sweep_balance: sweep::Balance::default(),
             two_passes: false,
+            split_gathers: false,
             shear,
             roll,
             spare_pairs: PairList::new(),
@@ -379,6 +388,15 @@ impl Simulation {
     #[doc(hidden)]
     pub fn force_two_passes(&mut self, two: bool) {
         self.two_passes = two;
+    }
+
+    /// In a sweep, gather each chunk's own blocks (all their pairs owned in the chunk) right
+    /// after its pair pass and the others after the lower chunks' (true), as a thread does
+    /// when a lower chunk is still being paired, or only then (false, the default); the same
+    /// bits either way (`tests/threads_bit_identical.rs`); for tests.
+    #[doc(hidden)]
+    pub fn force_split_gathers(&mut self, split: bool) {
+        self.split_gathers = split;
     }
 
     /// Start (Some) or stop (None) the vibration of all walls at the current time. The walls

@@ -8,7 +8,8 @@
 //! v and omega (read by the pair passes of other chunks) nor anything outside its chunk.
 //! Threads take chunks in order from a shared counter and run their pair passes at once; a
 //! chunk's gather runs as soon as every lower chunk has had its pair pass (a thread whose next
-//! gather must wait takes another chunk's pair pass meanwhile). A thread only ever waits for
+//! gather must wait takes another chunk's pair pass meanwhile; before it waits, it gathers the
+//! chunk's blocks whose pairs are all the chunk's own). A thread only ever waits for
 //! the pair pass of a chunk some running thread has taken, which waits for nothing: no
 //! deadlock, for any number of threads that run. The same operations in the same order per
 //! pair and per grain as the two passes of `forces`, the counters and worst contacts merged in
@@ -20,9 +21,15 @@
 //! (rayon shares out the pair blocks and the gather blocks independently): a 1400-grain bed
 //! spent ~1.7x the single thread's CPU time per pass on two threads. One chunk per thread,
 //! the same grains on the same core in both passes, was 12-29 % faster there (benchmarks/
-//! README, session 16).
+//! README, session 16). Chunk 0 of two owns the pairs across the seam, whose partners the other
+//! core wrote, and paired ~15 us (of ~75) slower than chunk 1 in a settled 1400-grain bed: the
+//! other thread waited that long before its gather, and cutting by rows + pairs left the
+//! threads' times ~5-10 us apart. Hence the chunk's own blocks (all their pairs owned in the
+//! chunk: two thirds of chunk 1's there) gathered before the wait, and the cuts learnt from
+//! the measured times ([`Balance`]): two threads took 0.90 of the time there, 0.78 in the first
+//! 6000 steps of a 1400-grain pour (benchmarks/README, session 17).
 
-use super::gather_pass::{self, GatherPass, GatherResult, GATHER_BLOCK};
+use super::gather_pass::{self, GatherPass, GatherResult, PairShares, GATHER_BLOCK};
 use super::pair_pass::{self, BlockResult, PairForce, PairPass};
 use super::split_front;
 use crate::contact::ContactHistory;
@@ -42,14 +49,22 @@ const CHUNK_ONE_THREAD: usize = 8 * GATHER_BLOCK;
 /// stealing) are as fast.
 const GRAINS_PER_THREAD_MAX: usize = 2 * CHUNK_ONE_THREAD;
 
+/// The work of owners `0..i` (rows + pairs, as the pair-pass blocks): the coordinate the
+/// chunks are cut in.
+fn work_below(offsets: &[usize], rows: usize, i: usize) -> usize {
+    i + offsets[i.min(rows)]
+}
+
 /// Cuts the sweep's chunks (grains `starts[c]..starts[c + 1]`) for `n` grains on `threads`
-/// threads, from the list's row `offsets`; false (and `starts` empty) where the two passes are
-/// used instead. Depends on the thread count; the results do not depend on the chunks at all.
+/// threads, from the list's row `offsets`, several threads' at the `balance`'s cuts; false
+/// (and `starts` empty) where the two passes are used instead. Depends on the thread count and
+/// on measured times; the results do not depend on the chunks at all.
 pub(super) fn cut_chunks(
     offsets: &[usize],
     rows: usize,
     n: usize,
     threads: usize,
+    balance: &mut Balance,
     starts: &mut Vec<usize>,
 ) -> bool {
     starts.clear();
@@ -60,11 +75,10 @@ pub(super) fn cut_chunks(
     if threads <= 1 {
         starts.extend((CHUNK_ONE_THREAD..n).step_by(CHUNK_ONE_THREAD));
     } else {
-        // the work of owners 0..i: rows + pairs (as the pair-pass blocks)
-        let work = |i: usize| i + offsets[i.min(rows)];
+        let work = |i: usize| work_below(offsets, rows, i);
         let total = work(n);
-        for t in 1..threads {
-            let want = total * t / threads;
+        for &cut in balance.cuts(threads) {
+            let want = (cut * total as f64) as usize;
             // first owner whose work reaches `want`
             let (mut i, mut hi) = (0, n);
             while i < hi {
@@ -82,6 +96,76 @@ pub(super) fn cut_chunks(
     }
     starts.push(n);
     true
+}
+
+/// Where a sweep on several threads cuts the bed: one fraction of the work (rows + pairs) per
+/// seam, learnt from the chunks' measured times so that the threads finish together. Rows and
+/// pairs are not all the cost: touching pairs, wall contacts and the pairs across a seam (the
+/// lower chunk owns them and reads partners the other core wrote) weigh more. Only speed:
+/// the results do not depend on the cuts.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Balance {
+    /// Increasing fractions in (0, 1), one per seam; empty until a sweep on several threads.
+    cuts: Vec<f64>,
+}
+
+/// Share of the way to the measured balance each evaluation moves a cut: averages the timer
+/// noise (a step the host preempts) over a few evaluations.
+const BALANCE_RATE: f64 = 0.25;
+/// Most a cut moves in one evaluation, as a fraction of the work.
+const BALANCE_STEP_MAX: f64 = 0.01;
+/// Farthest a cut moves from an equal share of the work, in shares (keeps every chunk at
+/// least a fifth of a share, so the chunks stay as many as the threads).
+const BALANCE_REACH: f64 = 0.4;
+
+impl Balance {
+    /// The cuts for `threads` threads (equal shares of the work when the count changed).
+    fn cuts(&mut self, threads: usize) -> &[f64] {
+        if self.cuts.len() + 1 != threads {
+            self.cuts = (1..threads).map(|k| k as f64 / threads as f64).collect();
+        }
+        &self.cuts
+    }
+
+    /// Moves the cuts toward equal times after a sweep over the chunks `starts` that took
+    /// `seconds` each (their pair passes and gathers, not the waits): the time is taken as
+    /// spread evenly over each chunk's work. Nothing when the chunks were not cut at these
+    /// cuts (one thread, or fewer chunks than threads).
+    pub(super) fn learn(
+        &mut self,
+        offsets: &[usize],
+        rows: usize,
+        starts: &[usize],
+        seconds: &[f64],
+    ) {
+        let nc = seconds.len();
+        let total: f64 = seconds.iter().sum();
+        let timed = total > 0.0 && total.is_finite();
+        if nc < 2 || self.cuts.len() + 1 != nc || starts.len() != nc + 1 || !timed {
+            return;
+        }
+        let work = |c: usize| work_below(offsets, rows, starts[c]) as f64;
+        let all = work(nc);
+        let share = 1.0 / nc as f64;
+        let (mut c, mut below) = (0, 0.0);
+        for (k, cut) in self.cuts.iter_mut().enumerate() {
+            let goal = total * (k + 1) as f64 / nc as f64;
+            while c + 1 < nc && below + seconds[c] < goal {
+                below += seconds[c];
+                c += 1;
+            }
+            let within = if seconds[c] > 0.0 {
+                ((goal - below) / seconds[c]).clamp(0.0, 1.0)
+            } else {
+                0.5
+            };
+            let target = (work(c) + within * (work(c + 1) - work(c))) / all;
+            let step = (BALANCE_RATE * (target - *cut)).clamp(-BALANCE_STEP_MAX, BALANCE_STEP_MAX);
+            let equal = (k + 1) as f64 * share;
+            *cut =
+                (*cut + step).clamp(equal - BALANCE_REACH * share, equal + BALANCE_REACH * share);
+        }
+    }
 }
 
 /// What one evaluation writes, each buffer whole (indexed by grain, pair or grain x wall).
@@ -143,18 +227,17 @@ impl PairBuffers {
         }
     }
 
-    /// The pairs `0..owned` (and the zero slot) for a gather: (forces, touch flags).
+    /// The pairs `first..owned` (and the zero slot) for a gather.
     ///
     /// # Safety
-    /// `owned <= np`, and the pair passes of all chunks owning pairs below `owned` are done
-    /// (their flags acquired); none of those ranges is written while the slices live.
-    unsafe fn prefix<'a>(self, owned: usize) -> (&'a [PairForce], &'a [u8]) {
-        unsafe {
-            (
-                std::slice::from_raw_parts(self.out, owned + 1),
-                std::slice::from_raw_parts(self.touch, owned),
-            )
-        }
+    /// `owned <= np`; the pair passes of the chunks owning the pairs `first..owned` are done
+    /// (their flags acquired) and none of those pairs is written while the value lives; it
+    /// goes only to gathers of grains whose pairs are all in `first..owned`
+    /// ([`PairShares::from_raw`]).
+    unsafe fn shares<'a>(self, first: usize, owned: usize) -> PairShares<'a> {
+        // SAFETY: the buffers hold np + 1 forces and np flags (run's assert), owned <= np;
+        // the rest is the caller's.
+        unsafe { PairShares::from_raw(self.out, self.touch, first, owned) }
     }
 }
 
@@ -165,11 +248,14 @@ pub(super) struct Swept {
     pub(super) gathered: GatherResult,
     pub(super) pair_seconds: f64,
     pub(super) gather_seconds: f64,
+    /// Each chunk's pair pass and gathers, s (for [`Balance::learn`]).
+    pub(super) chunk_seconds: Vec<f64>,
 }
 
 /// One fused evaluation: the pair pass `pass` and the gather pass `gather` (its pair buffers
 /// are set here) over the chunks `starts` ([`cut_chunks`]) on the current rayon pool's
-/// threads; `v`, `omega` are this step's (read by both passes).
+/// threads; `v`, `omega` are this step's (read by both passes). `split`: every chunk gathers
+/// its own blocks first (else only one whose lower chunks are not all paired after its own).
 pub(super) fn run(
     pass: &PairPass<'_>,
     gather: &GatherPass<'_>,
@@ -177,6 +263,7 @@ pub(super) fn run(
     omega: &[[f64; 3]],
     b: Buffers<'_>,
     starts: &[usize],
+    split: bool,
 ) -> Swept {
     let (n, rows, offsets) = (pass.n, pass.rows, pass.offsets);
     let np = offsets[rows];
@@ -247,19 +334,27 @@ pub(super) fn run(
         );
         (ch, pr)
     };
-    let gather_chunk = |c: usize, (ch, pr): (Chunk<'_>, BlockResult)| {
+    // the gather of chunk c's blocks, all of them (`own` false) or only those whose reverse
+    // pairs are all owned in the chunk (`own`), as `deferred` says they are not done yet
+    let gather_blocks = |c: usize, p: &mut Paired<'_>, own: bool| {
         let (lo, hi) = span(c);
-        // SAFETY: the pairs below offsets[hi] are owned by chunks 0..=c, all paired (the
-        // wavefront, acquired); higher chunks write only beyond it.
-        let (pair_out, pair_touch) = unsafe { bufs.prefix(pairs_of(lo, hi).1) };
-        let gp = GatherPass {
-            pair_out,
-            pair_touch,
-            ..*gather
-        };
-        let mut gr = gather_pass::NO_BLOCK;
+        let (o0, o1) = pairs_of(lo, hi);
+        let first = if own { o0 } else { 0 };
+        // SAFETY: `own`: only blocks with no pair below o0 are gathered, and chunk c's pairs
+        // o0..o1 were written by this thread's pair pass of it; not `own`: every chunk up to c
+        // is paired (the wavefront, acquired). Higher chunks write only pairs from o1 up.
+        let pairs = unsafe { bufs.shares(first, o1) };
+        let gp = GatherPass { pairs, ..*gather };
+        let ch = &mut p.chunk;
         for blo in (lo..hi).step_by(GATHER_BLOCK) {
             let bhi = (blo + GATHER_BLOCK).min(hi);
+            // deferred: the own blocks first, the others later; else all of them now
+            if p.deferred
+                && (gather_pass::lowest_pair(gather.rev_offsets, gather.rev_pairs, blo, bhi) >= o0)
+                    != own
+            {
+                continue;
+            }
             let (a, z) = (blo - lo, bhi - lo);
             let r = gp.block(
                 blo,
@@ -275,22 +370,55 @@ pub(super) fn run(
                     &mut ch.w_next[a..z],
                 ),
             );
-            gr = gather_pass::merge_blocks(gr, r);
+            p.gathered = gather_pass::merge_blocks(p.gathered, r);
         }
-        (pr, gr)
     };
-    let (results, pair_seconds, gather_seconds) = wavefront(nc, pair_chunk, gather_chunk);
+    let paired = |c: usize| {
+        let (chunk, pairs) = pair_chunk(c);
+        Paired {
+            chunk,
+            pairs,
+            gathered: gather_pass::NO_BLOCK,
+            deferred: false,
+        }
+    };
+    // right after the pairing: nothing when the lower chunks are paired already (the whole
+    // gather follows at once), else the chunk's own blocks
+    let early = |c: usize, p: &mut Paired<'_>, lower_paired: bool| {
+        if split || !lower_paired {
+            p.deferred = true;
+            gather_blocks(c, p, true);
+        }
+    };
+    let rest = |c: usize, mut p: Paired<'_>| {
+        gather_blocks(c, &mut p, false);
+        (p.pairs, p.gathered)
+    };
+    let (results, pair_seconds, gather_seconds) = wavefront(nc, paired, early, rest);
     let (mut pairs, mut gathered) = (pair_pass::NO_BLOCK, gather_pass::NO_BLOCK);
-    for (pr, gr) in results {
+    let mut chunk_seconds = Vec::with_capacity(nc);
+    for ((pr, gr), busy) in results {
         pairs = pair_pass::merge_blocks(pairs, pr);
         gathered = gather_pass::merge_blocks(gathered, gr);
+        chunk_seconds.push(busy);
     }
     Swept {
         pairs,
         gathered,
         pair_seconds,
         gather_seconds,
+        chunk_seconds,
     }
+}
+
+/// A paired chunk on its way to its gather.
+struct Paired<'a> {
+    chunk: Chunk<'a>,
+    pairs: BlockResult,
+    gathered: GatherResult,
+    /// Some lower chunk was not paired yet after this one's pairing (or `run`'s `split`): the
+    /// chunk's own blocks are gathered, the others wait.
+    deferred: bool,
 }
 
 /// Sets its flag when dropped while its thread unwinds from a panic (in a pairing or a gather).
@@ -308,10 +436,12 @@ impl Drop for RaiseOnPanic<'_> {
 /// (~16 us of PAUSE on this host's Zen 4, against ~40 us for a 700-grain chunk's pairing).
 const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 
-/// Runs `pair(c)` and then `gather(c, pair's result)` for every chunk `c < nc` on the current
-/// rayon pool's threads, `gather(c, _)` only once `pair` has returned for every chunk up to c;
-/// returns the gathers' results in chunk order and the seconds spent in each, summed over the
-/// threads and divided by their number.
+/// Runs `pair(c)`, then at once `early(c, &mut its result, whether every lower chunk is
+/// paired)`, and later `gather(c, result)` for every chunk `c < nc` on the current rayon
+/// pool's threads, `gather(c, _)` only once `pair` has returned for every chunk up to c;
+/// returns the gathers' results in chunk order, each with the seconds its chunk's three calls
+/// took, and the seconds spent in pairings and in gathers (`early` and `gather`), summed over
+/// the threads and divided by their number.
 ///
 /// Each thread takes the next chunk from a shared counter and pairs it at once; it gathers its
 /// chunks in the order it took them, each as soon as the lower chunks are paired, and pairs
@@ -321,8 +451,9 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 fn wavefront<P: Send, G: Send>(
     nc: usize,
     pair: impl Fn(usize) -> P + Sync,
+    early: impl Fn(usize, &mut P, bool) + Sync,
     gather: impl Fn(usize, P) -> G + Sync,
-) -> (Vec<G>, f64, f64) {
+) -> (Vec<(G, f64)>, f64, f64) {
     let next = AtomicUsize::new(0);
     let paired: Vec<AtomicBool> = (0..nc).map(|_| AtomicBool::new(false)).collect();
     // chunks 0..prefix are all paired (advanced by whichever thread sees the next one paired)
@@ -345,29 +476,36 @@ fn wavefront<P: Send, G: Send>(
         .into_par_iter()
         .map(|_| {
             let _on_panic = RaiseOnPanic(&aborted);
-            let mut results: Vec<(usize, G)> = Vec::new();
-            let mut pending: VecDeque<(usize, P)> = VecDeque::new();
+            let mut results: Vec<(usize, (G, f64))> = Vec::new();
+            // taken, paired, not gathered yet: (chunk, pairing's result, its seconds)
+            let mut pending: VecDeque<(usize, P, f64)> = VecDeque::new();
             let (mut t_pair, mut t_gather) = (0.0, 0.0);
             let mut taking = true;
             let mut spins = 0u32;
             loop {
                 // gather every chunk taken here whose lower chunks are all paired
-                while pending.front().is_some_and(|&(c, _)| lower_paired(c)) {
+                while pending.front().is_some_and(|&(c, _, _)| lower_paired(c)) {
                     let t0 = Instant::now();
-                    let (c, p) = pending.pop_front().expect("front exists");
-                    results.push((c, gather(c, p)));
+                    let (c, p, busy) = pending.pop_front().expect("front exists");
+                    let g = gather(c, p);
                     spins = 0;
-                    t_gather += t0.elapsed().as_secs_f64();
+                    let dt = t0.elapsed().as_secs_f64();
+                    t_gather += dt;
+                    results.push((c, (g, busy + dt)));
                 }
                 if taking {
                     let c = next.fetch_add(1, Ordering::Relaxed);
                     if c < nc {
                         let t0 = Instant::now();
-                        let p = pair(c);
+                        let mut p = pair(c);
                         paired[c].store(true, Ordering::Release);
-                        pending.push_back((c, p));
+                        let t1 = Instant::now();
+                        early(c, &mut p, lower_paired(c));
                         spins = 0;
-                        t_pair += t0.elapsed().as_secs_f64();
+                        let (dp, de) = ((t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64());
+                        t_pair += dp;
+                        t_gather += de;
+                        pending.push_back((c, p, dp + de));
                         continue;
                     }
                     taking = false;
@@ -391,7 +529,7 @@ fn wavefront<P: Send, G: Send>(
         })
         .collect();
     let threads = per_thread.len().max(1) as f64;
-    let mut by_chunk: Vec<Option<G>> = (0..nc).map(|_| None).collect();
+    let mut by_chunk: Vec<Option<(G, f64)>> = (0..nc).map(|_| None).collect();
     let (mut pair_seconds, mut gather_seconds) = (0.0, 0.0);
     for (results, tp, tg) in per_thread {
         pair_seconds += tp / threads;
@@ -443,8 +581,17 @@ mod tests {
                         );
                         10 * c
                     },
+                    |c, p, lower_paired| {
+                        assert_eq!(*p, 10 * c, "early step of chunk {c} before its pairing");
+                        if lower_paired {
+                            for (k, d) in done[..c].iter().enumerate() {
+                                assert!(d.load(Ordering::SeqCst), "chunk {k} said paired");
+                            }
+                        }
+                        *p += 1;
+                    },
                     |c, p| {
-                        assert_eq!(p, 10 * c);
+                        assert_eq!(p, 10 * c + 1, "chunk {c} gathered without its early step");
                         for (k, d) in done[..=c].iter().enumerate() {
                             assert!(
                                 d.load(Ordering::SeqCst),
@@ -456,8 +603,102 @@ mod tests {
                     },
                 )
             });
+            let results: Vec<usize> = results.into_iter().map(|(g, _)| g).collect();
             assert_eq!(results, (0..nc).collect::<Vec<_>>());
             assert!(gathered.iter().all(|g| g.load(Ordering::SeqCst) == 1));
+        }
+    }
+
+    /// A chunk's own blocks (those gathered before the lower chunks are paired) are exactly
+    /// the blocks whose reverse pairs are all owned in the chunk or above: on random lists,
+    /// for every block and every chunk start at or below it.
+    #[test]
+    fn own_blocks_have_no_pair_owned_below_the_chunk() {
+        let mut rng = crate::rng::Rng::seed_from_u64(17);
+        for _ in 0..20 {
+            let n = 1 + (rng.next_u64() % 300) as usize;
+            // rows of partners above their owner (as every list: row = the lower index)
+            let (mut offsets, mut partners, mut owner) = (vec![0], Vec::new(), Vec::new());
+            for i in 0..n {
+                for j in i + 1..n {
+                    if rng.uniform() < 8.0 / n as f64 {
+                        partners.push(j as u32);
+                        owner.push(i);
+                    }
+                }
+                offsets.push(partners.len());
+            }
+            // reverse entries by partner (any order within a partner)
+            let mut rev_offsets = vec![0; n + 1];
+            for &j in &partners {
+                rev_offsets[j as usize + 1] += 1;
+            }
+            for i in 0..n {
+                rev_offsets[i + 1] += rev_offsets[i];
+            }
+            let mut fill = rev_offsets[..n].to_vec();
+            let mut rev_pairs = vec![[0u32; 2]; partners.len()];
+            for (k, &j) in partners.iter().enumerate().rev() {
+                rev_pairs[fill[j as usize]] = [k as u32, j];
+                fill[j as usize] += 1;
+            }
+            for lo in 0..n {
+                let hi = (lo + 1 + (rng.next_u64() % 40) as usize).min(n);
+                let lowest = gather_pass::lowest_pair(&rev_offsets, &rev_pairs, lo, hi);
+                for (start, &first) in offsets.iter().enumerate().take(lo + 1) {
+                    let own = lowest >= first;
+                    let all_above = rev_pairs[rev_offsets[lo]..rev_offsets[hi]]
+                        .iter()
+                        .all(|e| owner[e[0] as usize] >= start);
+                    assert_eq!(own, all_above, "grains {lo}..{hi}, chunk from {start}");
+                }
+            }
+        }
+    }
+
+    /// Work spread evenly over 1000 grains (4 pairs each), the lower 500 grains three times as
+    /// costly: the cut between two threads moves from half the work to a third (equal
+    /// times), a bounded step per evaluation; equal times keep it where it is; times that say
+    /// one chunk costs everything move it at most BALANCE_REACH of a share.
+    #[test]
+    fn the_cut_moves_to_equal_times() {
+        let n = 1000;
+        let offsets: Vec<usize> = (0..=n).map(|i| 4 * i).collect();
+        let cost = |a: usize, b: usize| (a..b).map(|i| if i < 500 { 3.0 } else { 1.0 }).sum();
+        let mut bal = Balance::default();
+        let mut starts = Vec::new();
+        let mut cuts = Vec::new();
+        for _ in 0..200 {
+            assert!(cut_chunks(&offsets, n, n, 2, &mut bal, &mut starts));
+            let seconds: Vec<f64> = starts.windows(2).map(|w| cost(w[0], w[1])).collect();
+            bal.learn(&offsets, n, &starts, &seconds);
+            cuts.push(bal.cuts[0]);
+        }
+        assert!(
+            (cuts[0] - (0.5 - BALANCE_STEP_MAX)).abs() < 1e-12,
+            "first step {}",
+            cuts[0]
+        );
+        assert!(cuts
+            .windows(2)
+            .all(|w| (w[1] - w[0]).abs() <= BALANCE_STEP_MAX + 1e-12));
+        let last = *cuts.last().unwrap();
+        assert!((last - 1.0 / 3.0).abs() < 0.005, "settled at {last}");
+        // equal times at equal work: no move
+        let mut even = Balance::default();
+        assert!(cut_chunks(&offsets, n, n, 2, &mut even, &mut starts));
+        even.learn(&offsets, n, &starts, &[1.0, 1.0]);
+        assert_eq!(even.cuts, vec![0.5]);
+        // one chunk said to cost everything (a preempted step, for ever): bounded
+        for _ in 0..1000 {
+            even.learn(&offsets, n, &starts, &[1.0, 0.0]);
+        }
+        assert!((even.cuts[0] - (0.5 - 0.5 * BALANCE_REACH)).abs() < 1e-12);
+        // no usable time: no move
+        let before = even.cuts.clone();
+        for bad in [[0.0, 0.0], [f64::NAN, 1.0], [f64::INFINITY, 1.0]] {
+            even.learn(&offsets, n, &starts, &bad);
+            assert_eq!(even.cuts, before);
         }
     }
 
@@ -478,6 +719,7 @@ mod tests {
                             }
                             c
                         },
+                        |_, _, _| {},
                         |_, p| p,
                     )
                 })
