@@ -42,11 +42,13 @@ use std::time::Instant;
 /// Grains per chunk on one thread: its grains and pair data
 /// (~1 kB a grain in a dense bed) stay within a core's L2 (1 MB).
 const CHUNK_ONE_THREAD: usize = 8 * GATHER_BLOCK;
-/// Most grains per thread for a sweep on several threads: one chunk per thread, cut by work,
+/// Most grains per thread for a sweep on several threads: one chunk per thread ([`Balance`]),
 /// so that each thread keeps the same grains (and their pair data) in its own cache step after
 /// step and only the grains at the seams are read by both cores. Beyond this a thread's grains
 /// no longer fit its L2 and the two passes (pair blocks balanced by work, shared out by work
-/// stealing) are as fast.
+/// stealing) are as fast or faster (session 17: one chunk per thread 1.00-1.02, chunks of 1024
+/// 1.32-1.35, a part per thread swept in chunks of 1024 1.03-1.27 of the two passes on the
+/// 15 718-grain mixture).
 const GRAINS_PER_THREAD_MAX: usize = 2 * CHUNK_ONE_THREAD;
 
 /// The work of owners `0..i` (rows + pairs, as the pair-pass blocks): the coordinate the
