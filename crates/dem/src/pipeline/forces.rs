@@ -301,7 +301,7 @@ impl Simulation {
             self.seconds.pairs += swept.pair_seconds;
             self.seconds.gather_walls += swept.gather_seconds;
             self.sweep_balance
-                .learn(offsets, rows, &sweep_starts, &swept.chunk_seconds);
+                .learn(offsets, rows, &sweep_starts, &swept.chunk_times);
             (swept.pairs, swept.gathered)
         } else {
             let mut starts = std::mem::take(&mut self.block_starts);

@@ -129,18 +129,23 @@ impl Balance {
         &self.cuts
     }
 
-    /// Moves the cuts toward equal times after a sweep over the chunks `starts` that took
-    /// `seconds` each (their pair passes and gathers, not the waits): the time is taken as
-    /// spread evenly over each chunk's work. Nothing when the chunks were not cut at these
-    /// cuts (one thread, or fewer chunks than threads).
+    /// Moves the cuts toward equal times after a sweep over the chunks `starts` with these
+    /// `times`: each chunk's cost is its pair pass and gathers plus the time the next chunk's
+    /// thread waited for it (a lower chunk paired too slowly holds the upper one's gather up:
+    /// the cut moves down until that wait is gone), taken as spread evenly over the chunk's
+    /// work. Nothing when the chunks were not cut at these cuts (one thread, or fewer chunks
+    /// than threads).
     pub(super) fn learn(
         &mut self,
         offsets: &[usize],
         rows: usize,
         starts: &[usize],
-        seconds: &[f64],
+        times: &[ChunkTimes],
     ) {
-        let nc = seconds.len();
+        let nc = times.len();
+        let seconds: Vec<f64> = (0..nc)
+            .map(|c| times[c].busy + times.get(c + 1).map_or(0.0, |t| t.pending))
+            .collect();
         let total: f64 = seconds.iter().sum();
         let timed = total > 0.0 && total.is_finite();
         if nc < 2 || self.cuts.len() + 1 != nc || starts.len() != nc + 1 || !timed {
@@ -250,8 +255,8 @@ pub(super) struct Swept {
     pub(super) gathered: GatherResult,
     pub(super) pair_seconds: f64,
     pub(super) gather_seconds: f64,
-    /// Each chunk's pair pass and gathers, s (for [`Balance::learn`]).
-    pub(super) chunk_seconds: Vec<f64>,
+    /// Each chunk's times (for [`Balance::learn`]).
+    pub(super) chunk_times: Vec<ChunkTimes>,
 }
 
 /// One fused evaluation: the pair pass `pass` and the gather pass `gather` (its pair buffers
@@ -398,18 +403,18 @@ pub(super) fn run(
     };
     let (results, pair_seconds, gather_seconds) = wavefront(nc, paired, early, rest);
     let (mut pairs, mut gathered) = (pair_pass::NO_BLOCK, gather_pass::NO_BLOCK);
-    let mut chunk_seconds = Vec::with_capacity(nc);
-    for ((pr, gr), busy) in results {
+    let mut chunk_times = Vec::with_capacity(nc);
+    for ((pr, gr), times) in results {
         pairs = pair_pass::merge_blocks(pairs, pr);
         gathered = gather_pass::merge_blocks(gathered, gr);
-        chunk_seconds.push(busy);
+        chunk_times.push(times);
     }
     Swept {
         pairs,
         gathered,
         pair_seconds,
         gather_seconds,
-        chunk_seconds,
+        chunk_times,
     }
 }
 
@@ -421,6 +426,16 @@ struct Paired<'a> {
     /// Some lower chunk was not paired yet after this one's pairing (or `run`'s `split`): the
     /// chunk's own blocks are gathered, the others wait.
     deferred: bool,
+}
+
+/// Where one chunk's time went in a sweep, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(super) struct ChunkTimes {
+    /// Its pair pass and gathers.
+    pub(super) busy: f64,
+    /// From the end of its early step to the start of its last gather: with one chunk per
+    /// thread, how long its thread waited for the lower chunks' pairings.
+    pub(super) pending: f64,
 }
 
 /// Sets its flag when dropped while its thread unwinds from a panic (in a pairing or a gather).
@@ -441,9 +456,9 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 /// Runs `pair(c)`, then at once `early(c, &mut its result, whether every lower chunk is
 /// paired)`, and later `gather(c, result)` for every chunk `c < nc` on the current rayon
 /// pool's threads, `gather(c, _)` only once `pair` has returned for every chunk up to c;
-/// returns the gathers' results in chunk order, each with the seconds its chunk's three calls
-/// took, and the seconds spent in pairings and in gathers (`early` and `gather`), summed over
-/// the threads and divided by their number.
+/// returns the gathers' results in chunk order, each with its chunk's [`ChunkTimes`], and the
+/// seconds spent in pairings and in gathers (`early` and `gather`), summed over the threads
+/// and divided by their number.
 ///
 /// Each thread takes the next chunk from a shared counter and pairs it at once; it gathers its
 /// chunks in the order it took them, each as soon as the lower chunks are paired, and pairs
@@ -455,7 +470,7 @@ fn wavefront<P: Send, G: Send>(
     pair: impl Fn(usize) -> P + Sync,
     early: impl Fn(usize, &mut P, bool) + Sync,
     gather: impl Fn(usize, P) -> G + Sync,
-) -> (Vec<(G, f64)>, f64, f64) {
+) -> (Vec<(G, ChunkTimes)>, f64, f64) {
     let next = AtomicUsize::new(0);
     let paired: Vec<AtomicBool> = (0..nc).map(|_| AtomicBool::new(false)).collect();
     // chunks 0..prefix are all paired (advanced by whichever thread sees the next one paired)
@@ -478,22 +493,27 @@ fn wavefront<P: Send, G: Send>(
         .into_par_iter()
         .map(|_| {
             let _on_panic = RaiseOnPanic(&aborted);
-            let mut results: Vec<(usize, (G, f64))> = Vec::new();
-            // taken, paired, not gathered yet: (chunk, pairing's result, its seconds)
-            let mut pending: VecDeque<(usize, P, f64)> = VecDeque::new();
+            let mut results: Vec<(usize, (G, ChunkTimes))> = Vec::new();
+            // taken, paired, not gathered yet: (chunk, pairing's result, its seconds, when
+            // its early step ended)
+            let mut pending: VecDeque<(usize, P, f64, Instant)> = VecDeque::new();
             let (mut t_pair, mut t_gather) = (0.0, 0.0);
             let mut taking = true;
             let mut spins = 0u32;
             loop {
                 // gather every chunk taken here whose lower chunks are all paired
-                while pending.front().is_some_and(|&(c, _, _)| lower_paired(c)) {
+                while pending.front().is_some_and(|&(c, ..)| lower_paired(c)) {
                     let t0 = Instant::now();
-                    let (c, p, busy) = pending.pop_front().expect("front exists");
+                    let (c, p, busy, since) = pending.pop_front().expect("front exists");
                     let g = gather(c, p);
                     spins = 0;
                     let dt = t0.elapsed().as_secs_f64();
                     t_gather += dt;
-                    results.push((c, (g, busy + dt)));
+                    let times = ChunkTimes {
+                        busy: busy + dt,
+                        pending: (t0 - since).as_secs_f64(),
+                    };
+                    results.push((c, (g, times)));
                 }
                 if taking {
                     let c = next.fetch_add(1, Ordering::Relaxed);
@@ -504,10 +524,11 @@ fn wavefront<P: Send, G: Send>(
                         let t1 = Instant::now();
                         early(c, &mut p, lower_paired(c));
                         spins = 0;
-                        let (dp, de) = ((t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64());
+                        let t2 = Instant::now();
+                        let (dp, de) = ((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64());
                         t_pair += dp;
                         t_gather += de;
-                        pending.push_back((c, p, dp + de));
+                        pending.push_back((c, p, dp + de, t2));
                         continue;
                     }
                     taking = false;
@@ -531,7 +552,7 @@ fn wavefront<P: Send, G: Send>(
         })
         .collect();
     let threads = per_thread.len().max(1) as f64;
-    let mut by_chunk: Vec<Option<(G, f64)>> = (0..nc).map(|_| None).collect();
+    let mut by_chunk: Vec<Option<(G, ChunkTimes)>> = (0..nc).map(|_| None).collect();
     let (mut pair_seconds, mut gather_seconds) = (0.0, 0.0);
     for (results, tp, tg) in per_thread {
         pair_seconds += tp / threads;
@@ -660,20 +681,23 @@ mod tests {
 
     /// Work spread evenly over 1000 grains (4 pairs each), the lower 500 grains three times as
     /// costly: the cut between two threads moves from half the work to a third (equal
-    /// times), a bounded step per evaluation; equal times keep it where it is; times that say
-    /// one chunk costs everything move it at most BALANCE_REACH of a share.
+    /// times), a bounded step per evaluation; equal times keep it where it is, unless the upper
+    /// chunk's thread waited for the lower chunk (then it moves down); times that say one chunk
+    /// costs everything move it at most BALANCE_REACH of a share.
     #[test]
     fn the_cut_moves_to_equal_times() {
         let n = 1000;
         let offsets: Vec<usize> = (0..=n).map(|i| 4 * i).collect();
         let cost = |a: usize, b: usize| (a..b).map(|i| if i < 500 { 3.0 } else { 1.0 }).sum();
+        let busy = |busy: f64| ChunkTimes { busy, pending: 0.0 };
         let mut bal = Balance::default();
         let mut starts = Vec::new();
         let mut cuts = Vec::new();
         for _ in 0..200 {
             assert!(cut_chunks(&offsets, n, n, 2, &mut bal, &mut starts));
-            let seconds: Vec<f64> = starts.windows(2).map(|w| cost(w[0], w[1])).collect();
-            bal.learn(&offsets, n, &starts, &seconds);
+            let times: Vec<ChunkTimes> =
+                starts.windows(2).map(|w| busy(cost(w[0], w[1]))).collect();
+            bal.learn(&offsets, n, &starts, &times);
             cuts.push(bal.cuts[0]);
         }
         assert!(
@@ -689,17 +713,26 @@ mod tests {
         // equal times at equal work: no move
         let mut even = Balance::default();
         assert!(cut_chunks(&offsets, n, n, 2, &mut even, &mut starts));
-        even.learn(&offsets, n, &starts, &[1.0, 1.0]);
+        even.learn(&offsets, n, &starts, &[busy(1.0), busy(1.0)]);
         assert_eq!(even.cuts, vec![0.5]);
+        // equal work, but the upper chunk's thread waited for the lower one: the cut moves down
+        let mut waited = Balance::default();
+        assert!(cut_chunks(&offsets, n, n, 2, &mut waited, &mut starts));
+        let upper = ChunkTimes {
+            busy: 1.0,
+            pending: 0.5,
+        };
+        waited.learn(&offsets, n, &starts, &[busy(1.0), upper]);
+        assert!(waited.cuts[0] < 0.5, "cut {} after a wait", waited.cuts[0]);
         // one chunk said to cost everything (a preempted step, for ever): bounded
         for _ in 0..1000 {
-            even.learn(&offsets, n, &starts, &[1.0, 0.0]);
+            even.learn(&offsets, n, &starts, &[busy(1.0), busy(0.0)]);
         }
         assert!((even.cuts[0] - (0.5 - 0.5 * BALANCE_REACH)).abs() < 1e-12);
         // no usable time: no move
         let before = even.cuts.clone();
         for bad in [[0.0, 0.0], [f64::NAN, 1.0], [f64::INFINITY, 1.0]] {
-            even.learn(&offsets, n, &starts, &bad);
+            even.learn(&offsets, n, &starts, &bad.map(busy));
             assert_eq!(even.cuts, before);
         }
     }
