@@ -58,6 +58,8 @@ def table(results: list[dict], engines: list[str]) -> str:
                 extra.append(f"{v['peak_mb']:.0f} MB")
             if v.get("steal") is not None:
                 extra.append(f"st {100 * v['steal']:.0f} %")
+            if v.get("core_rtt_ns") is not None:
+                extra.append(rtt_label(v["core_rtt_ns"]))
             cells.append(s + (f" ({', '.join(extra)})" if extra else ""))
         for e in engines:
             if e == "native":
@@ -87,6 +89,15 @@ def rounds_note(results: list[dict]) -> str:
 CALM_STEAL = 0.15  # a run is "calm" when the host took less than this share of the CPU time during it
 
 
+def rtt_label(rtt: list[float]) -> str:
+    """The core-to-core round trip before and after a run, ns: one figure when they agree within
+    a factor 1.5, both (before → after) when the host moved the cores during the run."""
+    a, b = rtt
+    if max(a, b) <= 1.5 * min(a, b):
+        return f"rtt {0.5 * (a + b):.0f} ns"
+    return f"rtt {a:.0f} → {b:.0f} ns"
+
+
 def rounds_table(results: list[dict], engines: list[str]) -> str:
     """Every round: particle-steps/s (steal) per engine, and native / peer where both runs were calm."""
     peers_ = [e for e in engines if e != "native"]
@@ -102,8 +113,10 @@ def rounds_table(results: list[dict], engines: list[str]) -> str:
                 if "psps" not in v:
                     cells.append("failed" if e in rd else "—")
                     continue
-                st = v.get("steal")
-                cells.append(_fmt_e(v["psps"]) + ("" if st is None else f" (st {100 * st:.0f} %)"))
+                notes = [] if v.get("steal") is None else [f"st {100 * v['steal']:.0f} %"]
+                if v.get("core_rtt_ns") is not None:
+                    notes.append(rtt_label(v["core_rtt_ns"]))
+                cells.append(_fmt_e(v["psps"]) + (f" ({', '.join(notes)})" if notes else ""))
             nat = rd.get("native", {})
             for e in peers_:
                 v = rd.get(e, {})
@@ -134,7 +147,8 @@ def write_readme(
         "Particle-steps per second (higher is better); in brackets: the peers' neighbour-list share of the "
         "loop time, neighbour-list builds, peak memory (peers: largest per-rank figure the engine prints; "
         "native: max RSS of its process), st: share of the machine's CPU time taken by the host "
-        "(steal) during that run.\n\n"
+        "(steal) during that run, rtt: the core-to-core round trip before and after it (a second thread "
+        "or rank gains little when the host has put the cores far apart, ~300 ns or more).\n\n"
         + rounds_note(results)
         + table(results, engines)
         + (

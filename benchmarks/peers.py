@@ -195,8 +195,29 @@ def prepare_case(case: Case, workdir: Path, mpi: int, skin_factor: float = 1.0) 
     return Prepared(case, workdir, n, nt, skin, proc)
 
 
+def core_round_trip() -> float | None:
+    """This machine's core-to-core round trip now, ns (``gravelbed._dem.core_round_trip_ns``; None
+    without the native module): on a virtual machine it tells whether the host has put the cores
+    near each other (one cache complex) or far apart, which decides what a second thread gains."""
+    try:
+        from gravelbed import _dem
+    except ImportError:
+        return None
+    return float(_dem.core_round_trip_ns())
+
+
 def run_engine(p: Prepared, eng: str, mpi: int, threads: int) -> dict:
-    """One measured run of ``eng`` from the prepared state: particle-steps/s and the run's details."""
+    """One measured run of ``eng`` from the prepared state: particle-steps/s and the run's details,
+    with the core-to-core round trip just before and just after it."""
+    rtt0 = core_round_trip()
+    r = _run_engine(p, eng, mpi, threads)
+    rtt1 = core_round_trip()
+    if "error" not in r and rtt0 is not None and rtt1 is not None:
+        r["core_rtt_ns"] = [rtt0, rtt1]
+    return r
+
+
+def _run_engine(p: Prepared, eng: str, mpi: int, threads: int) -> dict:
     case, workdir = p.case, p.workdir
     meter = StealMeter()
     t0 = time.perf_counter()

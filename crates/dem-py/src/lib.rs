@@ -1,14 +1,16 @@
 //! Thin PyO3 binding of the gravelbed DEM engine and of the surrogate evaluator
 //! (crates/surrogate): type conversions and error mapping only. One file per bound crate:
 //! `simulation.rs` the engine (`Simulation`, the time-step helpers), `evaluator.rs` the surrogate
-//! (`folded_forward`, `check_inputs`, `DomainIndex`); this file the module, its exception classes
-//! and the engine's error mapping.
+//! (`folded_forward`, `check_inputs`, `DomainIndex`); `host.rs` a probe of the machine for the
+//! benchmarks' records (`core_round_trip_ns`); this file the module, its exception classes and the
+//! engine's error mapping.
 use gravelbed_dem as dem;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 mod evaluator;
+mod host;
 mod simulation;
 
 create_exception!(
@@ -56,5 +58,6 @@ fn _dem(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluator::check_inputs, m)?)?;
     m.add_function(wrap_pyfunction!(evaluator::checked_forward, m)?)?;
     m.add_class::<evaluator::DomainIndex>()?;
+    m.add_function(wrap_pyfunction!(host::core_round_trip_ns, m)?)?;
     Ok(())
 }

@@ -137,3 +137,13 @@ def test_periodic_box_passes_through():
                 container=dict(kind="cylinder", center=[0, 0], radius=0.03, z_lo=0, z_hi=0.1, periodic=["x"])
             )
         )
+
+
+def test_core_round_trip_is_a_positive_time_and_rejects_empty_counts():
+    """The host probe of the benchmarks: a finite, positive round trip (under a millisecond on any
+    machine with two cores free: the threads spin); zero round trips or batches are refused."""
+    rtt = _dem.core_round_trip_ns(2000, 3)
+    assert np.isfinite(rtt) and 0.0 < rtt < 1e6
+    for bad in (dict(round_trips=0), dict(batches=0)):
+        with pytest.raises(ValueError, match="must be >= 1"):
+            _dem.core_round_trip_ns(**bad)
