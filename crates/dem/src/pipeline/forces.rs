@@ -266,17 +266,21 @@ impl Simulation {
         // owners' rows) followed by its gather pass (`sweep`); the same bits as the two passes
         // below, which a large bed on several threads keeps.
         let mut sweep_starts = std::mem::take(&mut self.sweep_starts);
-        let sweep = fused
-            && !self.two_passes
-            && super::sweep::cut_chunks(
-                offsets,
-                rows,
-                n,
-                rayon::current_num_threads(),
-                &mut self.sweep_balance,
-                &mut sweep_starts,
-            );
-        let (pairs, gathered) = if sweep {
+        let pool_threads = rayon::current_num_threads();
+        let sweep_tasks = (fused && !self.two_passes)
+            .then(|| {
+                super::sweep::cut_chunks(
+                    offsets,
+                    rows,
+                    n,
+                    pool_threads,
+                    &mut self.sweep_balance,
+                    &self.sweep_spread,
+                    &mut sweep_starts,
+                )
+            })
+            .flatten();
+        let (pairs, gathered) = if let Some(tasks) = sweep_tasks {
             let swept = super::sweep::run(
                 &pass,
                 &gp0,
@@ -295,13 +299,20 @@ impl Simulation {
                     v_next: &mut self.v_next,
                     w_next: &mut self.w_next,
                 },
-                &sweep_starts,
-                self.split_gathers,
+                super::sweep::Plan {
+                    starts: &sweep_starts,
+                    tasks,
+                    split: self.split_gathers,
+                },
             );
             self.seconds.pairs += swept.pair_seconds;
             self.seconds.gather_walls += swept.gather_seconds;
             self.sweep_balance
                 .learn(offsets, rows, &sweep_starts, &swept.chunk_times);
+            if pool_threads > 1 {
+                self.sweep_spread
+                    .learn(swept.seconds, (n + offsets[rows]) as f64);
+            }
             (swept.pairs, swept.gathered)
         } else {
             let mut starts = std::mem::take(&mut self.block_starts);

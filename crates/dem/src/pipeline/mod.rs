@@ -126,6 +126,9 @@ pub struct Simulation {
     /// Where a sweep on several threads cuts the bed, learnt from the chunks' times (speed
     /// only: not in a checkpoint, the results do not depend on it).
     sweep_balance: sweep::Balance,
+    /// Whether a sweep runs on all the pool's threads or on one, learnt from the sweeps' times
+    /// (speed only, like `sweep_balance`).
+    sweep_spread: sweep::Spread,
     /// Shear history of each pair of the list (24 B per pair).
     shear: Vec<[f64; 3]>,
     /// epsd rolling-torque history of each pair; empty for the other rolling models, which
@@ -259,6 +262,7 @@ impl Simulation {
             block_starts: Vec::new(),
             sweep_starts: Vec::new(),
             sweep_balance: sweep::Balance::default(),
+            sweep_spread: sweep::Spread::default(),
             two_passes: false,
             split_gathers: false,
             shear,

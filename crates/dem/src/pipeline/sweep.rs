@@ -57,22 +57,26 @@ fn work_below(offsets: &[usize], rows: usize, i: usize) -> usize {
     i + offsets[i.min(rows)]
 }
 
-/// Cuts the sweep's chunks (grains `starts[c]..starts[c + 1]`) for `n` grains on `threads`
-/// threads, from the list's row `offsets`, several threads' at the `balance`'s cuts; false
-/// (and `starts` empty) where the two passes are used instead. Depends on the thread count and
-/// on measured times; the results do not depend on the chunks at all.
+/// Cuts the sweep's chunks (grains `starts[c]..starts[c + 1]`) for `n` grains on a pool of
+/// `threads` threads, from the list's row `offsets`: as for one thread where `spread` says one
+/// is faster, else one chunk per thread at the `balance`'s cuts; returns the number of tasks
+/// to run the sweep on, or None (and `starts` empty) where the two passes are used instead.
+/// Depends on the thread count and on measured times; the results do not depend on the chunks
+/// at all.
 pub(super) fn cut_chunks(
     offsets: &[usize],
     rows: usize,
     n: usize,
     threads: usize,
     balance: &mut Balance,
+    spread: &Spread,
     starts: &mut Vec<usize>,
-) -> bool {
+) -> Option<usize> {
     starts.clear();
     if n == 0 || (threads > 1 && n > threads * GRAINS_PER_THREAD_MAX) {
-        return false;
+        return None;
     }
+    let threads = if spread.solo { 1 } else { threads };
     starts.push(0);
     if threads <= 1 {
         starts.extend((CHUNK_ONE_THREAD..n).step_by(CHUNK_ONE_THREAD));
@@ -97,7 +101,87 @@ pub(super) fn cut_chunks(
         }
     }
     starts.push(n);
-    true
+    Some(threads)
+}
+
+/// Whether a sweep on several threads beats one thread on this machine now, learnt from the
+/// sweeps' measured times: a virtual machine's host may put the cores far apart (a cache line
+/// between them ~4x slower), and then one thread was faster than two on a settled 1400-grain
+/// bed (81 against 77-84 ns per particle-step, against 50 ns with the cores near: session 17).
+/// A trial of both ways every [`SPREAD_STAY`] sweeps keeps the choice current. Only speed: the
+/// results do not depend on it.
+#[derive(Debug, Clone)]
+pub(super) struct Spread {
+    /// The next sweep runs on one thread.
+    solo: bool,
+    /// Sweeps left in the current stage.
+    left: u32,
+    /// 0: staying with the choice; 1: trying the way in use; 2: trying the other way.
+    stage: u8,
+    /// The trial's seconds per work of each sweep, in the way in use and in the other (their
+    /// medians are compared: a sweep the host preempts must not decide).
+    cost: [[f64; SPREAD_TRIAL as usize]; 2],
+}
+
+/// Sweeps timed in each way of a trial.
+const SPREAD_TRIAL: u32 = 16;
+/// Sweeps not timed at the start of each way of a trial (and before the first trial): the
+/// first sweeps after a switch move the grains' data between the cores' caches (the first 16
+/// on two threads after a start took 1.7x the later ones).
+const SPREAD_SETTLE: u32 = 8;
+/// Sweeps between trials (~0.3 s of a 1400-grain bed on two threads; the host moved the cores
+/// every ~10 s in session 17): a trial costs ~24 sweeps the slower way, ~0.4 % here.
+const SPREAD_STAY: u32 = 4096;
+/// Sweeps before the first trial: the first few dozen on two threads after a start ran at the
+/// one-thread speed (the pool's second thread not yet at work).
+const SPREAD_FIRST: u32 = 64;
+/// The other way is taken only when its median is below this fraction of the way in use's
+/// (timer noise must not flip the choice).
+const SPREAD_MARGIN: f64 = 0.97;
+
+impl Default for Spread {
+    /// All threads, a trial after SPREAD_FIRST sweeps.
+    fn default() -> Self {
+        Spread {
+            solo: false,
+            left: SPREAD_FIRST,
+            stage: 0,
+            cost: [[0.0; SPREAD_TRIAL as usize]; 2],
+        }
+    }
+}
+
+impl Spread {
+    /// After a sweep over `work` (rows + pairs) that took `seconds` in the way chosen for it:
+    /// counts it towards the stage, and at the end of a trial takes the other way only if its
+    /// median seconds per work is lower by [`SPREAD_MARGIN`].
+    pub(super) fn learn(&mut self, seconds: f64, work: f64) {
+        if !(seconds.is_finite() && seconds >= 0.0 && work > 0.0) {
+            return;
+        }
+        self.left = self.left.saturating_sub(1);
+        if self.stage > 0 && self.left < SPREAD_TRIAL {
+            self.cost[usize::from(self.stage - 1)][self.left as usize] = seconds / work;
+        }
+        if self.left > 0 {
+            return;
+        }
+        let half = SPREAD_SETTLE + SPREAD_TRIAL;
+        match self.stage {
+            0 => (self.stage, self.left) = (1, half),
+            1 => (self.stage, self.left, self.solo) = (2, half, !self.solo),
+            _ => {
+                let median = |mut v: [f64; SPREAD_TRIAL as usize]| {
+                    v.sort_by(f64::total_cmp);
+                    v[v.len() / 2]
+                };
+                if median(self.cost[1]) >= SPREAD_MARGIN * median(self.cost[0]) {
+                    self.solo = !self.solo; // back to the way in use
+                }
+                (self.stage, self.left) = (0, SPREAD_STAY);
+            }
+        }
+    }
 }
 
 /// Where a sweep on several threads cuts the bed: one fraction of the work (rows + pairs) per
@@ -257,21 +341,36 @@ pub(super) struct Swept {
     pub(super) gather_seconds: f64,
     /// Each chunk's times (for [`Balance::learn`]).
     pub(super) chunk_times: Vec<ChunkTimes>,
+    /// The whole sweep, s (for [`Spread::learn`]).
+    pub(super) seconds: f64,
+}
+
+/// How one sweep runs: its chunks and tasks ([`cut_chunks`]) and whether every chunk gathers
+/// its own blocks first (`split`; else only one whose lower chunks are not all paired after
+/// its own).
+pub(super) struct Plan<'a> {
+    pub(super) starts: &'a [usize],
+    pub(super) tasks: usize,
+    pub(super) split: bool,
 }
 
 /// One fused evaluation: the pair pass `pass` and the gather pass `gather` (its pair buffers
-/// are set here) over the chunks `starts` ([`cut_chunks`]) on the current rayon pool's
-/// threads; `v`, `omega` are this step's (read by both passes). `split`: every chunk gathers
-/// its own blocks first (else only one whose lower chunks are not all paired after its own).
+/// are set here) over the `plan`'s chunks in its tasks on the current rayon pool; `v`, `omega`
+/// are this step's (read by both passes).
 pub(super) fn run(
     pass: &PairPass<'_>,
     gather: &GatherPass<'_>,
     v: &[[f64; 3]],
     omega: &[[f64; 3]],
     b: Buffers<'_>,
-    starts: &[usize],
-    split: bool,
+    plan: Plan<'_>,
 ) -> Swept {
+    let t0 = Instant::now();
+    let Plan {
+        starts,
+        tasks,
+        split,
+    } = plan;
     let (n, rows, offsets) = (pass.n, pass.rows, pass.offsets);
     let np = offsets[rows];
     let nwb = gather.nwb;
@@ -401,7 +500,7 @@ pub(super) fn run(
         gather_blocks(c, &mut p, false);
         (p.pairs, p.gathered)
     };
-    let (results, pair_seconds, gather_seconds) = wavefront(nc, paired, early, rest);
+    let (results, pair_seconds, gather_seconds) = wavefront(nc, tasks, paired, early, rest);
     let (mut pairs, mut gathered) = (pair_pass::NO_BLOCK, gather_pass::NO_BLOCK);
     let mut chunk_times = Vec::with_capacity(nc);
     for ((pr, gr), times) in results {
@@ -415,6 +514,7 @@ pub(super) fn run(
         pair_seconds,
         gather_seconds,
         chunk_times,
+        seconds: t0.elapsed().as_secs_f64(),
     }
 }
 
@@ -454,8 +554,8 @@ impl Drop for RaiseOnPanic<'_> {
 const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 
 /// Runs `pair(c)`, then at once `early(c, &mut its result, whether every lower chunk is
-/// paired)`, and later `gather(c, result)` for every chunk `c < nc` on the current rayon
-/// pool's threads, `gather(c, _)` only once `pair` has returned for every chunk up to c;
+/// paired)`, and later `gather(c, result)` for every chunk `c < nc` in `tasks` tasks on the
+/// current rayon pool (one: on the calling thread), `gather(c, _)` only once `pair` has returned for every chunk up to c;
 /// returns the gathers' results in chunk order, each with its chunk's [`ChunkTimes`], and the
 /// seconds spent in pairings and in gathers (`early` and `gather`), summed over the threads
 /// and divided by their number.
@@ -467,6 +567,7 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 /// threads run (a pool shared with other work may run only some).
 fn wavefront<P: Send, G: Send>(
     nc: usize,
+    tasks: usize,
     pair: impl Fn(usize) -> P + Sync,
     early: impl Fn(usize, &mut P, bool) + Sync,
     gather: impl Fn(usize, P) -> G + Sync,
@@ -489,7 +590,7 @@ fn wavefront<P: Send, G: Send>(
     // one task per thread of the pool, started as rayon shares out work (rayon::broadcast
     // instead waits until every thread of the pool has run its task, which a pool busy with
     // other work would hold up; measured no faster here)
-    let per_thread: Vec<_> = (0..rayon::current_num_threads())
+    let per_thread: Vec<_> = (0..tasks.max(1))
         .into_par_iter()
         .map(|_| {
             let _on_panic = RaiseOnPanic(&aborted);
@@ -594,6 +695,7 @@ mod tests {
             let (results, _, _) = pool.install(|| {
                 wavefront(
                     nc,
+                    threads,
                     |c| {
                         if c == 0 {
                             std::thread::sleep(Duration::from_millis(50));
@@ -694,7 +796,9 @@ mod tests {
         let mut starts = Vec::new();
         let mut cuts = Vec::new();
         for _ in 0..200 {
-            assert!(cut_chunks(&offsets, n, n, 2, &mut bal, &mut starts));
+            assert!(
+                cut_chunks(&offsets, n, n, 2, &mut bal, &Spread::default(), &mut starts).is_some()
+            );
             let times: Vec<ChunkTimes> =
                 starts.windows(2).map(|w| busy(cost(w[0], w[1]))).collect();
             bal.learn(&offsets, n, &starts, &times);
@@ -712,12 +816,30 @@ mod tests {
         assert!((last - 1.0 / 3.0).abs() < 0.005, "settled at {last}");
         // equal times at equal work: no move
         let mut even = Balance::default();
-        assert!(cut_chunks(&offsets, n, n, 2, &mut even, &mut starts));
+        assert!(cut_chunks(
+            &offsets,
+            n,
+            n,
+            2,
+            &mut even,
+            &Spread::default(),
+            &mut starts
+        )
+        .is_some());
         even.learn(&offsets, n, &starts, &[busy(1.0), busy(1.0)]);
         assert_eq!(even.cuts, vec![0.5]);
         // equal work, but the upper chunk's thread waited for the lower one: the cut moves down
         let mut waited = Balance::default();
-        assert!(cut_chunks(&offsets, n, n, 2, &mut waited, &mut starts));
+        assert!(cut_chunks(
+            &offsets,
+            n,
+            n,
+            2,
+            &mut waited,
+            &Spread::default(),
+            &mut starts
+        )
+        .is_some());
         let upper = ChunkTimes {
             busy: 1.0,
             pending: 0.5,
@@ -737,6 +859,71 @@ mod tests {
         }
     }
 
+    /// The sweeps' way (all threads or one) follows the measured times: it starts on all
+    /// threads, takes one thread after a trial where that is cheaper by more than the margin,
+    /// keeps it until the next trial, comes back when all threads get cheaper again; a time
+    /// within the margin, a preempted sweep in a trial, or a non-finite time changes nothing.
+    #[test]
+    fn the_sweep_takes_the_cheaper_way() {
+        // (seconds per work on all threads, on one) -> the way after each sweep
+        let run = |sp: &mut Spread, sweeps: u32, all: f64, one: f64, outlier: Option<u32>| {
+            let mut solo = Vec::new();
+            for k in 0..sweeps {
+                let mut t = if sp.solo { one } else { all };
+                if outlier == Some(k) {
+                    t *= 100.0;
+                }
+                sp.learn(t, 1.0);
+                solo.push(sp.solo);
+            }
+            solo
+        };
+        let half = SPREAD_SETTLE + SPREAD_TRIAL;
+        let first = SPREAD_FIRST + 2 * half;
+        let mut sp = Spread::default();
+        assert!(!sp.solo, "starts on all threads");
+        let ways = run(&mut sp, first, 2.0, 1.0, None);
+        assert!(ways[..(SPREAD_FIRST + half - 1) as usize]
+            .iter()
+            .all(|&s| !s));
+        assert!(
+            sp.solo,
+            "one thread is cheaper: taken after the first trial"
+        );
+        let ways = run(&mut sp, SPREAD_STAY, 2.0, 1.0, None);
+        assert!(ways.iter().all(|&s| s), "kept until the next trial");
+        run(&mut sp, 2 * half, 1.0, 2.0, None);
+        assert!(
+            !sp.solo,
+            "all threads cheaper again: back at the next trial"
+        );
+        // within the margin: no switch
+        let mut sp = Spread::default();
+        run(&mut sp, first, 1.0, 0.99, None);
+        assert!(!sp.solo, "1 % is within the margin");
+        // one preempted sweep of the trial's first half: the median decides
+        let mut sp = Spread::default();
+        run(
+            &mut sp,
+            first,
+            1.0,
+            2.0,
+            Some(SPREAD_FIRST + SPREAD_SETTLE + 3),
+        );
+        assert!(!sp.solo, "an outlier must not flip the way");
+        // non-finite or negative times are not counted
+        let mut sp = Spread::default();
+        let before = sp.clone();
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            sp.learn(bad, 1.0);
+        }
+        sp.learn(1.0, 0.0);
+        assert_eq!(
+            (sp.left, sp.stage, sp.solo),
+            (before.left, before.stage, before.solo)
+        );
+    }
+
     /// A panic in a chunk's pairing reaches the caller instead of leaving the other threads
     /// waiting for that chunk for ever; on 1 to 4 threads.
     #[test]
@@ -747,6 +934,7 @@ mod tests {
                 pool.install(|| {
                     wavefront(
                         6,
+                        threads,
                         |c| {
                             if c == 1 {
                                 std::thread::sleep(Duration::from_millis(20));
