@@ -792,13 +792,15 @@ mod tests {
         let offsets: Vec<usize> = (0..=n).map(|i| 4 * i).collect();
         let cost = |a: usize, b: usize| (a..b).map(|i| if i < 500 { 3.0 } else { 1.0 }).sum();
         let busy = |busy: f64| ChunkTimes { busy, pending: 0.0 };
+        let cut = |bal: &mut Balance, starts: &mut Vec<usize>| {
+            let tasks = cut_chunks(&offsets, n, n, 2, bal, &Spread::default(), starts);
+            assert_eq!(tasks, Some(2), "one chunk per thread");
+        };
         let mut bal = Balance::default();
         let mut starts = Vec::new();
         let mut cuts = Vec::new();
         for _ in 0..200 {
-            assert!(
-                cut_chunks(&offsets, n, n, 2, &mut bal, &Spread::default(), &mut starts).is_some()
-            );
+            cut(&mut bal, &mut starts);
             let times: Vec<ChunkTimes> =
                 starts.windows(2).map(|w| busy(cost(w[0], w[1]))).collect();
             bal.learn(&offsets, n, &starts, &times);
@@ -816,30 +818,12 @@ mod tests {
         assert!((last - 1.0 / 3.0).abs() < 0.005, "settled at {last}");
         // equal times at equal work: no move
         let mut even = Balance::default();
-        assert!(cut_chunks(
-            &offsets,
-            n,
-            n,
-            2,
-            &mut even,
-            &Spread::default(),
-            &mut starts
-        )
-        .is_some());
+        cut(&mut even, &mut starts);
         even.learn(&offsets, n, &starts, &[busy(1.0), busy(1.0)]);
         assert_eq!(even.cuts, vec![0.5]);
         // equal work, but the upper chunk's thread waited for the lower one: the cut moves down
         let mut waited = Balance::default();
-        assert!(cut_chunks(
-            &offsets,
-            n,
-            n,
-            2,
-            &mut waited,
-            &Spread::default(),
-            &mut starts
-        )
-        .is_some());
+        cut(&mut waited, &mut starts);
         let upper = ChunkTimes {
             busy: 1.0,
             pending: 0.5,
