@@ -27,32 +27,49 @@ const PAIR_BLOCKS: usize = 64;
 /// reach in beds larger than the caches, gains from the flags.
 const DILUTE_BELOW: usize = 4;
 
+/// The work of owners `0..i` (`i` up to the grain count): their rows plus their pairs, from
+/// the list's row `offsets` over `rows` rows. The coordinate both the pair-pass blocks and the
+/// sweep's chunks are cut in.
+pub(super) fn work_below(offsets: &[usize], rows: usize, i: usize) -> usize {
+    i + offsets[i.min(rows)]
+}
+
+/// The first owner in `from..=n` whose [`work_below`] reaches `want` (`n` when none reaches
+/// it): a binary search, the work being ascending in the owner.
+pub(super) fn first_reaching(
+    offsets: &[usize],
+    rows: usize,
+    from: usize,
+    n: usize,
+    want: usize,
+) -> usize {
+    let (mut a, mut b) = (from, n);
+    while a < b {
+        let mid = a + (b - a) / 2;
+        if work_below(offsets, rows, mid) >= want {
+            b = mid;
+        } else {
+            a = mid + 1;
+        }
+    }
+    a
+}
+
 /// Start of each pair-pass block of owners (`starts[b]..starts[b + 1]`), cut where the work
-/// `i + offsets[i]` (owner rows + pairs before row i) crosses multiples of the target, so that
+/// ([`work_below`]: owner rows + pairs before row i) crosses multiples of the target, so that
 /// blocks carry about equal work also in a pour whose lower grains have all the pairs (fixed
 /// 256-owner blocks gave a 1000-grain pour 4 tasks of very unequal cost). Depends only on the
 /// list, never on the thread count; the results do not depend on the blocks at all (each
 /// owner's row is summed in its own order, the counters and worst contacts merge exactly).
 fn pair_blocks(offsets: &[usize], rows: usize, n: usize, starts: &mut Vec<usize>) {
-    let np = offsets[rows];
-    let work = |i: usize| i + offsets[i.min(rows)];
-    let target = ((n + np) / PAIR_BLOCKS).max(PAIR_BLOCK_MIN_WORK);
+    let target = (work_below(offsets, rows, n) / PAIR_BLOCKS).max(PAIR_BLOCK_MIN_WORK);
     starts.clear();
     starts.push(0);
     let mut lo = 0;
     while lo < n {
-        let want = work(lo) + target;
-        // first owner whose work reaches `want` (at least one owner per block)
-        let (mut a, mut b) = (lo + 1, n);
-        while a < b {
-            let mid = a + (b - a) / 2;
-            if work(mid) >= want {
-                b = mid;
-            } else {
-                a = mid + 1;
-            }
-        }
-        lo = a;
+        let want = work_below(offsets, rows, lo) + target;
+        // at least one owner per block
+        lo = first_reaching(offsets, rows, lo + 1, n, want);
         starts.push(lo);
     }
 }
@@ -310,8 +327,9 @@ impl Simulation {
             self.sweep_balance
                 .learn(offsets, rows, &sweep_starts, &swept.chunk_times);
             if pool_threads > 1 {
+                let work = work_below(offsets, rows, n) as f64;
                 self.sweep_spread
-                    .learn(swept.seconds, (n + offsets[rows]) as f64);
+                    .learn(t_pairs.elapsed().as_secs_f64(), work);
             }
             (swept.pairs, swept.gathered)
         } else {

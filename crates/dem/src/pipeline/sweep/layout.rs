@@ -3,12 +3,13 @@
 //! threads or one thread run the sweep, learnt from the sweeps' times ([`Spread`]). Only speed:
 //! the results do not depend on any of it.
 
+use super::super::forces::{first_reaching, work_below};
 use super::super::gather_pass::GATHER_BLOCK;
 use super::ChunkTimes;
 
 /// Grains per chunk on one thread: its grains and pair data
 /// (~1 kB a grain in a dense bed) stay within a core's L2 (1 MB).
-pub(super) const CHUNK_ONE_THREAD: usize = 8 * GATHER_BLOCK;
+const CHUNK_ONE_THREAD: usize = 8 * GATHER_BLOCK;
 /// Most grains per thread for a sweep on several threads: one chunk per thread ([`Balance`]),
 /// so that each thread keeps the same grains (and their pair data) in its own cache step after
 /// step and only the grains at the seams are read by both cores. Beyond this a thread's grains
@@ -17,12 +18,6 @@ pub(super) const CHUNK_ONE_THREAD: usize = 8 * GATHER_BLOCK;
 /// 1.32-1.35, a part per thread swept in chunks of 1024 1.03-1.27 of the two passes on the
 /// 15 718-grain mixture).
 const GRAINS_PER_THREAD_MAX: usize = 2 * CHUNK_ONE_THREAD;
-
-/// The work of owners `0..i` (rows + pairs, as the pair-pass blocks): the coordinate the
-/// chunks are cut in.
-fn work_below(offsets: &[usize], rows: usize, i: usize) -> usize {
-    i + offsets[i.min(rows)]
-}
 
 /// Cuts the sweep's chunks (grains `starts[c]..starts[c + 1]`) for `n` grains on a pool of
 /// `threads` threads, from the list's row `offsets`: as for one thread where `spread` says one
@@ -48,20 +43,9 @@ pub(in crate::pipeline) fn cut_chunks(
     if threads <= 1 {
         starts.extend((CHUNK_ONE_THREAD..n).step_by(CHUNK_ONE_THREAD));
     } else {
-        let work = |i: usize| work_below(offsets, rows, i);
-        let total = work(n);
+        let total = work_below(offsets, rows, n);
         for &cut in balance.cuts(threads) {
-            let want = (cut * total as f64) as usize;
-            // first owner whose work reaches `want`
-            let (mut i, mut hi) = (0, n);
-            while i < hi {
-                let mid = i + (hi - i) / 2;
-                if work(mid) < want {
-                    i = mid + 1;
-                } else {
-                    hi = mid;
-                }
-            }
+            let i = first_reaching(offsets, rows, 0, n, (cut * total as f64) as usize);
             if i > *starts.last().expect("starts at 0") && i < n {
                 starts.push(i);
             }
@@ -194,10 +178,8 @@ impl Balance {
         times: &[ChunkTimes],
     ) {
         let nc = times.len();
-        let seconds: Vec<f64> = (0..nc)
-            .map(|c| times[c].busy + times.get(c + 1).map_or(0.0, |t| t.pending))
-            .collect();
-        let total: f64 = seconds.iter().sum();
+        let seconds = |c: usize| times[c].busy + times.get(c + 1).map_or(0.0, |t| t.pending);
+        let total: f64 = (0..nc).map(seconds).sum();
         let timed = total > 0.0 && total.is_finite();
         if nc < 2 || self.cuts.len() + 1 != nc || starts.len() != nc + 1 || !timed {
             return;
@@ -208,12 +190,12 @@ impl Balance {
         let (mut c, mut below) = (0, 0.0);
         for (k, cut) in self.cuts.iter_mut().enumerate() {
             let goal = total * (k + 1) as f64 / nc as f64;
-            while c + 1 < nc && below + seconds[c] < goal {
-                below += seconds[c];
+            while c + 1 < nc && below + seconds(c) < goal {
+                below += seconds(c);
                 c += 1;
             }
-            let within = if seconds[c] > 0.0 {
-                ((goal - below) / seconds[c]).clamp(0.0, 1.0)
+            let within = if seconds(c) > 0.0 {
+                ((goal - below) / seconds(c)).clamp(0.0, 1.0)
             } else {
                 0.5
             };

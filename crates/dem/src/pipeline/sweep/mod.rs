@@ -46,7 +46,6 @@ use super::pair_pass::{self, BlockResult, PairForce, PairPass};
 use super::split_front;
 use crate::contact::ContactHistory;
 use std::sync::Mutex;
-use std::time::Instant;
 
 /// What one evaluation writes, each buffer whole (indexed by grain, pair or grain x wall).
 pub(super) struct Buffers<'a> {
@@ -130,8 +129,6 @@ pub(super) struct Swept {
     pub(super) gather_seconds: f64,
     /// Each chunk's times (for [`Balance::learn`]).
     pub(super) chunk_times: Vec<ChunkTimes>,
-    /// The whole sweep, s (for [`Spread::learn`]).
-    pub(super) seconds: f64,
 }
 
 /// How one sweep runs: its chunks and tasks ([`cut_chunks`]) and whether every chunk gathers
@@ -154,7 +151,6 @@ pub(super) fn run(
     b: Buffers<'_>,
     plan: Plan<'_>,
 ) -> Swept {
-    let t0 = Instant::now();
     let Plan {
         starts,
         tasks,
@@ -303,7 +299,6 @@ pub(super) fn run(
         pair_seconds,
         gather_seconds,
         chunk_times,
-        seconds: t0.elapsed().as_secs_f64(),
     }
 }
 

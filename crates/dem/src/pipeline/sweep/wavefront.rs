@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Where one chunk's time went in a sweep, s.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub(in crate::pipeline) struct ChunkTimes {
     /// Its pair pass and gathers.
     pub(in crate::pipeline) busy: f64,
@@ -34,8 +34,8 @@ const SPINS_BEFORE_YIELD: u32 = 1 << 10;
 
 /// Runs `pair(c)`, then at once `early(c, &mut its result, whether every lower chunk is
 /// paired)`, and later `gather(c, result)` for every chunk `c < nc` in `tasks` tasks on the
-/// current rayon pool (one: on the calling thread), `gather(c, _)` only once `pair` has returned for every chunk up to c;
-/// returns the gathers' results in chunk order, each with its chunk's [`ChunkTimes`], and the
+/// current rayon pool (one: on the calling thread), `gather(c, _)` only once `pair` has
+/// returned for every chunk up to c; returns the gathers' results in chunk order, each with its chunk's [`ChunkTimes`], and the
 /// seconds spent in pairings and in gathers (`early` and `gather`), summed over the threads
 /// and divided by their number.
 ///
@@ -66,9 +66,9 @@ pub(super) fn wavefront<P: Send, G: Send>(
         let _ = prefix.compare_exchange_weak(p, p + 1, Ordering::AcqRel, Ordering::Relaxed);
     };
     let aborted = AtomicBool::new(false);
-    // one task per thread of the pool, started as rayon shares out work (rayon::broadcast
-    // instead waits until every thread of the pool has run its task, which a pool busy with
-    // other work would hold up; measured no faster here)
+    // `tasks` tasks (one per thread of the pool, or one), started as rayon shares out work
+    // (rayon::broadcast instead waits until every thread of the pool has run its task, which a
+    // pool busy with other work would hold up; measured no faster here)
     let per_thread: Vec<_> = (0..tasks.max(1))
         .into_par_iter()
         .map(|_| {
