@@ -56,10 +56,7 @@ def table(results: list[dict], engines: list[str]) -> str:
                 extra.append(f"{v['neighbor_builds']} builds")
             if v.get("peak_mb") is not None:
                 extra.append(f"{v['peak_mb']:.0f} MB")
-            if v.get("steal") is not None:
-                extra.append(f"st {100 * v['steal']:.0f} %")
-            if v.get("core_rtt_ns") is not None:
-                extra.append(rtt_label(v["core_rtt_ns"]))
+            extra += host_notes(v)
             cells.append(s + (f" ({', '.join(extra)})" if extra else ""))
         for e in engines:
             if e == "native":
@@ -98,6 +95,15 @@ def rtt_label(rtt: list[float]) -> str:
     return f"rtt {a:.0f} → {b:.0f} ns"
 
 
+def host_notes(run: dict) -> list[str]:
+    """What the host did during one run, as the tables print it: steal share and core round trip
+    (each only where recorded)."""
+    notes = [] if run.get("steal") is None else [f"st {100 * run['steal']:.0f} %"]
+    if run.get("core_rtt_ns") is not None:
+        notes.append(rtt_label(run["core_rtt_ns"]))
+    return notes
+
+
 def rounds_table(results: list[dict], engines: list[str]) -> str:
     """Every round: particle-steps/s (steal) per engine, and native / peer where both runs were calm."""
     peers_ = [e for e in engines if e != "native"]
@@ -113,9 +119,7 @@ def rounds_table(results: list[dict], engines: list[str]) -> str:
                 if "psps" not in v:
                     cells.append("failed" if e in rd else "—")
                     continue
-                notes = [] if v.get("steal") is None else [f"st {100 * v['steal']:.0f} %"]
-                if v.get("core_rtt_ns") is not None:
-                    notes.append(rtt_label(v["core_rtt_ns"]))
+                notes = host_notes(v)
                 cells.append(_fmt_e(v["psps"]) + (f" ({', '.join(notes)})" if notes else ""))
             nat = rd.get("native", {})
             for e in peers_:
